@@ -1,0 +1,324 @@
+"""The scenario config: hull, world, robot, sonar, sensors, mission and events.
+
+Every section is strict (unknown keys are errors) and bounded. Keys carrying a unit end in it.
+Angles in configs are degrees (``_deg``); everything inside the code is SI (rad).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from hullslam.config.base import StrictModel
+from hullslam.geometry.sonar import SonarGeometry
+from hullslam.hull.surface import Hull
+
+Pos = Annotated[float, Field(gt=0)]
+
+
+# --- hull and world ------------------------------------------------------------------------
+class HullConfig(StrictModel):
+    """Parametric midbody: box section with rounded bilges (see hullslam.hull.surface)."""
+
+    length_m: float = Field(200.0, gt=5, le=500)
+    beam_m: float = Field(32.0, gt=2, le=80)
+    draft_m: float = Field(12.0, gt=1, le=30)
+    bilge_radius_m: float = Field(2.0, gt=0.1, le=10)
+
+    @model_validator(mode="after")
+    def _bilge_fits(self) -> HullConfig:
+        if self.bilge_radius_m >= min(self.draft_m, self.beam_m / 2):
+            raise ValueError("bilge_radius_m must be smaller than draft_m and beam_m / 2")
+        return self
+
+    def build(self) -> Hull:
+        return Hull(self.length_m, self.beam_m, self.draft_m, self.bilge_radius_m)
+
+
+ObjectType = Literal[
+    "weld_butt", "weld_seam", "sea_chest_grating", "hole", "anode", "depth_marking", "bilge_keel"
+]
+
+
+class ObjectConfig(StrictModel):
+    """One object of the a-priori map, placed in chart coordinates.
+
+    (s_m, g_m) is the centre; length_m runs along s, width_m along g. height_m is the
+    protrusion out of the hull (anodes, bilge keel, weld beads); holes and gratings are openings.
+    """
+
+    id: str = Field(min_length=1)
+    type: ObjectType
+    s_m: float
+    g_m: float = Field(ge=0)
+    length_m: float = Field(gt=0, le=500)
+    width_m: float = Field(gt=0, le=60)
+    height_m: float = Field(0.0, ge=0, le=1.0)
+    label: str | None = None  # text of a depth marking, e.g. "8M"
+
+
+class AreaConfig(StrictModel):
+    """A chart rectangle [s_min_m, s_max_m] x [g_min_m, g_max_m]."""
+
+    s_min_m: float
+    s_max_m: float
+    g_min_m: float = Field(ge=0)
+    g_max_m: float = Field(ge=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> AreaConfig:
+        if self.s_max_m <= self.s_min_m or self.g_max_m <= self.g_min_m:
+            raise ValueError("need s_min_m < s_max_m and g_min_m < g_max_m")
+        return self
+
+
+class FoulingAreaConfig(AreaConfig):
+    """An area with its own fouling level (0 clean steel .. 1 heavy growth)."""
+
+    level: float = Field(ge=0, le=1)
+
+
+class SlimeAreaConfig(AreaConfig):
+    """A slimy area: the robot moves at ``robot_speed_factor`` of what its wheels turn."""
+
+    robot_speed_factor: float = Field(0.6, ge=0, le=1)
+
+
+class FoulingConfig(StrictModel):
+    """Procedural fouling texture; the robot's cleaning changes it where it drives."""
+
+    level: float = Field(0.5, ge=0, le=1)  # background fouling level
+    patch_scale_m: float = Field(1.5, gt=0.05, le=50)  # size of fouling patches
+    contrast: float = Field(0.35, ge=0, le=1)  # relative reflectivity variation of patches
+    areas: list[FoulingAreaConfig] = []
+    clean_width_m: float = Field(0.9, ge=0, le=3)  # width of the strip the robot cleans
+    cleaned_factor: float = Field(0.55, ge=0, le=1.5)  # reflectivity multiplier once cleaned
+
+
+class WorldConfig(StrictModel):
+    """Objects on the hull. Weld lines are generated from the plate layout; the rest is listed."""
+
+    butt_spacing_m: float = Field(12.0, gt=0.5, le=50)  # plate length: butts cross the ship
+    butt_offset_m: float = Field(0.0, ge=0)  # s of the first butt
+    seam_spacing_m: float = Field(2.5, gt=0.5, le=20)  # strake width: seams run along
+    weld_width_m: float = Field(0.025, gt=0, le=0.2)
+    weld_height_m: float = Field(0.004, ge=0, le=0.05)
+    bilge_keel: bool = True  # a bilge keel along the middle of the port bilge
+    bilge_keel_s_m: tuple[float, float] = (60.0, 140.0)
+    bilge_keel_height_m: float = Field(0.35, ge=0.05, le=1.0)
+    objects: list[ObjectConfig] = []
+    fouling: FoulingConfig = FoulingConfig()
+    slime_areas: list[SlimeAreaConfig] = []
+
+
+# --- sonar ---------------------------------------------------------------------------------
+class WaterlineConfig(StrictModel):
+    """Surface reflections and wave reverberation (thesis Fig. 7-5); they do not move with the hull.
+
+    They appear when the sonar's view reaches within ``visible_within_m`` of the waterline.
+    """
+
+    enabled: bool = True
+    visible_within_m: float = Field(9.0, ge=0, le=30)
+    strength: float = Field(1.0, ge=0, le=5)
+    wave_period_s: float = Field(3.5, gt=0.2, le=30)
+    wave_speed_mps: float = Field(1.5, gt=0, le=20)
+
+
+class SonarConfig(StrictModel):
+    """BlueView M900-2250-130 at 2250 kHz (thesis Table 3-1, A-1); defaults sized for speed.
+
+    Native size: n_beams 768, n_range_bins 1666, range_min_m 0 (6 mm bins over 10 m).
+    """
+
+    fov_deg: float = Field(130.0, gt=1, le=180)
+    n_beams: int = Field(256, ge=8, le=2048)
+    range_min_m: float = Field(0.2, ge=0, le=50)
+    range_max_m: float = Field(10.0, gt=0.5, le=100)
+    n_range_bins: int = Field(512, ge=16, le=4096)
+    tilt_deg: float = Field(10.0, ge=-30, le=90)
+    elevation_width_deg: float = Field(20.0, gt=1, le=60)
+    beam_width_deg: float = Field(1.0, gt=0.05, le=10)  # horizontal (azimuth) beam width
+    height_m: float = Field(0.306, ge=0, le=2)
+    mount_x_m: float = Field(1.141, ge=-3, le=3)
+    mount_y_m: float = Field(0.0, ge=-3, le=3)
+    rate_hz: float = Field(10.0, gt=0, le=50)
+    speckle_looks: float = Field(1.0, ge=0.5, le=100)  # 1 = fully developed speckle
+    insonification_contrast: float = Field(0.3, ge=0, le=1)
+    beam_stripe_contrast: float = Field(0.12, ge=0, le=1)
+    noise_floor: float = Field(0.02, ge=0, le=1)  # additive noise level, relative to the gain
+    gain: float = Field(0.35, gt=0, le=10)  # intensity mapped to 1/4 of the full scale
+    bit_depth: Literal[8, 16] = 16
+    waterline: WaterlineConfig = WaterlineConfig()
+
+    @model_validator(mode="after")
+    def _ranges(self) -> SonarConfig:
+        if self.range_max_m <= self.range_min_m:
+            raise ValueError("range_max_m must be greater than range_min_m")
+        return self
+
+    def geometry(self) -> SonarGeometry:
+        return SonarGeometry(
+            fov_deg=self.fov_deg, n_beams=self.n_beams, range_min_m=self.range_min_m,
+            range_max_m=self.range_max_m, n_range_bins=self.n_range_bins,
+            tilt_deg=self.tilt_deg, elevation_width_deg=self.elevation_width_deg,
+            height_m=self.height_m, mount_x_m=self.mount_x_m, mount_y_m=self.mount_y_m,
+        )
+
+
+# --- robot and sensors ---------------------------------------------------------------------
+class RobotConfig(StrictModel):
+    """Tricycle crawler (thesis eq. 3-2..3-5): front wheel steered at arm_m ahead of the centre.
+
+    The body origin (centre) is the midpoint of the rear axle, the robot's centre of rotation.
+    """
+
+    arm_m: float = Field(0.8, gt=0.1, le=3)  # l: front wheel to centre
+    track_m: float = Field(0.9, gt=0.1, le=3)  # distance between the rear wheels
+    wheel_radius_m: float = Field(0.1, gt=0.01, le=1)
+    max_steer_deg: float = Field(70.0, gt=1, le=89)
+    max_steer_rate_deg_s: float = Field(30.0, gt=0, le=360)
+    max_accel_mps2: float = Field(0.05, gt=0, le=2)
+    lookahead_m: float = Field(0.8, gt=0.05, le=10)  # path follower look-ahead
+
+
+class WheelEncoderConfig(StrictModel):
+    """Three wheel encoders (RLI200, 2800 ppr, thesis Table A-3) and the steering encoder (A-5)."""
+
+    rate_hz: float = Field(20.0, gt=0, le=1000)
+    pulses_per_rev: int = Field(2800, ge=1)
+    speed_noise_mps: float = Field(0.002, ge=0, le=1)
+    steer_steps: int = Field(4096, ge=2)
+    steer_noise_deg: float = Field(0.044, ge=0, le=10)
+
+
+class ImuConfig(StrictModel):
+    """Xsens MTi-20 (thesis Table A-2); no magnetometer, so its yaw output drifts."""
+
+    rate_hz: float = Field(100.0, ge=50, le=2000)
+    gyro_noise_deg_s_rthz: float = Field(0.03, ge=0, le=10)
+    gyro_bias_stability_deg_h: float = Field(18.0, ge=0, le=3600)
+    accel_noise_ug_rthz: float = Field(60.0, ge=0, le=1e5)
+    accel_bias_stability_ug: float = Field(15.0, ge=0, le=1e5)
+    orientation_output: bool = True
+
+
+class DepthConfig(StrictModel):
+    """Pressure depth sensor ATM.1ST (thesis Table A-4); errors in % of the full scale."""
+
+    rate_hz: float = Field(10.0, gt=0, le=1000)
+    full_scale_m: float = Field(30.0, gt=1, le=1000)
+    accuracy_fs_pct: float = Field(0.1, ge=0, le=10)  # white noise, 1 sigma
+    total_error_fs_pct: float = Field(0.8, ge=0, le=10)  # bound (3 sigma) of the mission offset
+    lever_x_m: float = Field(0.0, ge=-3, le=3)  # sensor position in the body frame
+    lever_y_m: float = Field(0.0, ge=-3, le=3)
+    lever_z_m: float = Field(0.15, ge=-3, le=3)
+
+
+class SensorsConfig(StrictModel):
+    wheels: WheelEncoderConfig = WheelEncoderConfig()
+    imu: ImuConfig = ImuConfig()
+    depth: DepthConfig = DepthConfig()
+
+
+# --- mission -------------------------------------------------------------------------------
+class StartConfig(StrictModel):
+    s_m: float = 100.0
+    g_m: float = Field(9.2, ge=0)
+    yaw_deg: float = Field(0.0, ge=-360, le=360)
+
+
+class _MissionBase(StrictModel):
+    start: StartConfig = StartConfig()
+    speed_mps: float = Field(0.14, gt=0.005, le=0.5)
+
+
+class StraightMission(_MissionBase):
+    """Drive a straight lane of ``length_m`` along the start heading."""
+
+    type: Literal["straight"] = "straight"
+    length_m: float = Field(30.0, gt=0, le=5000)
+
+
+class TurnMission(_MissionBase):
+    """Straight lead-in, an arc turning by ``turn_deg`` (left +), straight lead-out."""
+
+    type: Literal["turn"] = "turn"
+    lead_in_m: float = Field(2.0, ge=0, le=100)
+    turn_deg: float = Field(56.4, ge=-180, le=180)
+    radius_m: float = Field(3.0, gt=0.1, le=100)
+    lead_out_m: float = Field(2.0, ge=0, le=100)
+
+
+class LawnmowerMission(_MissionBase):
+    """Coverage of a chart area with lanes along s, joined by U-turns, starting at ``start``."""
+
+    type: Literal["lawnmower"] = "lawnmower"
+    area: AreaConfig = AreaConfig(s_min_m=80.0, s_max_m=120.0, g_min_m=2.0, g_max_m=10.0)
+    lane_spacing_m: float = Field(0.9, gt=0.1, le=20)
+
+
+class WaypointMission(_MissionBase):
+    """Follow chart waypoints [[s_m, g_m], ...] from ``start`` with the steering limits."""
+
+    type: Literal["waypoints"] = "waypoints"
+    waypoints: list[tuple[float, float]] = Field(min_length=1)
+
+
+Mission = Annotated[
+    StraightMission | TurnMission | LawnmowerMission | WaypointMission,
+    Field(discriminator="type"),
+]
+
+
+# --- events --------------------------------------------------------------------------------
+class SlipWindowConfig(StrictModel):
+    """Wheel slip in a time window: the robot moves at ``robot_speed_factor`` of its wheel speed."""
+
+    t_start_s: float = Field(ge=0)
+    t_end_s: float = Field(gt=0)
+    robot_speed_factor: float = Field(0.3, ge=0, le=1)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SlipWindowConfig:
+        if self.t_end_s <= self.t_start_s:
+            raise ValueError("t_end_s must be after t_start_s")
+        return self
+
+
+class EncoderFailureConfig(StrictModel):
+    """An encoder failure: ``stuck`` (holds its last value), ``zero``, or ``dropout`` (no rows)."""
+
+    sensor: Literal["front", "left", "right", "steer"]
+    mode: Literal["stuck", "zero", "dropout"]
+    t_start_s: float = Field(ge=0)
+    t_end_s: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> EncoderFailureConfig:
+        if self.t_end_s <= self.t_start_s:
+            raise ValueError("t_end_s must be after t_start_s")
+        return self
+
+
+class EventsConfig(StrictModel):
+    slip: list[SlipWindowConfig] = []
+    encoder_failures: list[EncoderFailureConfig] = []
+
+
+# --- the scenario --------------------------------------------------------------------------
+class ScenarioConfig(StrictModel):
+    """Everything ``hullslam simulate`` needs; same config + same seed = same recording."""
+
+    name: str = "scenario"
+    seed: int = Field(0, ge=0)
+    sim_rate_hz: float = Field(100.0, ge=20, le=2000)  # kinematics integration rate
+    duration_max_s: float = Field(20000.0, gt=0)  # safety stop for missions
+    hull: HullConfig = HullConfig()
+    world: WorldConfig = WorldConfig()
+    robot: RobotConfig = RobotConfig()
+    sonar: SonarConfig = SonarConfig()
+    sensors: SensorsConfig = SensorsConfig()
+    mission: Mission = StraightMission()
+    events: EventsConfig = EventsConfig()

@@ -1,0 +1,1 @@
+"""Geometry helpers: rotations, poses and the sonar's polar/Cartesian image geometry."""

@@ -1,0 +1,129 @@
+"""Forward-looking sonar image geometry: bearings, ranges and the polar -> Cartesian fan.
+
+Polar image (contract): row 0 is the nearest range bin, rows ascend in range; column 0 is the
+leftmost beam (bearing +fov/2) and bearings decrease with the column index, uniformly spaced
+unless ``bearings_deg`` lists them. Bearing is counter-clockwise positive about the sonar z
+(left = +).
+
+Cartesian fan image (our convention): the sonar sits at the bottom centre, forward is up (row
+index decreases with forward distance), left of the sonar is on the left (column index
+increases towards the sonar's right, -y). One pixel is ``resolution_m`` on each side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from hullslam import HullSlamError
+
+
+@dataclass(frozen=True)
+class SonarGeometry:
+    """Geometry of a forward-looking sonar and its mount on the robot (SI units, degrees)."""
+
+    fov_deg: float = 130.0
+    n_beams: int = 256
+    range_min_m: float = 0.2
+    range_max_m: float = 10.0
+    n_range_bins: int = 512
+    tilt_deg: float = 10.0
+    elevation_width_deg: float = 20.0
+    height_m: float = 0.306
+    mount_x_m: float = 1.141
+    mount_y_m: float = 0.0
+    bearings_deg: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.bearings_deg is not None:
+            b = np.asarray(self.bearings_deg, dtype=float)
+            if b.shape != (self.n_beams,):
+                raise HullSlamError(
+                    f"bearings_deg: lists {b.size} bearings but n_beams is {self.n_beams}"
+                )
+            if not np.all(np.diff(b) < 0):
+                raise HullSlamError("bearings_deg: must decrease strictly from left to right")
+        if not self.range_max_m > self.range_min_m >= 0.0:
+            raise HullSlamError("range_max_m: must be greater than range_min_m >= 0")
+
+    @property
+    def bearings_rad(self) -> np.ndarray:
+        """Bearing of every column, shape (n_beams,), decreasing from +fov/2."""
+        if self.bearings_deg is not None:
+            return np.deg2rad(np.asarray(self.bearings_deg, dtype=float))
+        half = np.deg2rad(self.fov_deg) / 2.0
+        return np.linspace(half, -half, self.n_beams)
+
+    @property
+    def ranges_m(self) -> np.ndarray:
+        """Slant range of every row, shape (n_range_bins,), ascending."""
+        return np.linspace(self.range_min_m, self.range_max_m, self.n_range_bins)
+
+    @property
+    def range_resolution_m(self) -> float:
+        return (self.range_max_m - self.range_min_m) / (self.n_range_bins - 1)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Polar image shape (n_range_bins, n_beams)."""
+        return (self.n_range_bins, self.n_beams)
+
+    def column_of_bearing(self, bearing_rad: np.ndarray) -> np.ndarray:
+        """Fractional column index of a bearing; NaN outside the field of view."""
+        b = self.bearings_rad
+        col = np.interp(-np.asarray(bearing_rad), -b, np.arange(self.n_beams, dtype=float),
+                        left=np.nan, right=np.nan)
+        return col
+
+    def row_of_range(self, range_m: np.ndarray) -> np.ndarray:
+        """Fractional row index of a slant range; NaN outside the range window."""
+        r = np.asarray(range_m, dtype=float)
+        row = (r - self.range_min_m) / self.range_resolution_m
+        return np.where((row >= 0) & (row <= self.n_range_bins - 1), row, np.nan)
+
+
+@lru_cache(maxsize=16)
+def cartesian_maps(geometry: SonarGeometry, width_px: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """cv2.remap maps from a Cartesian fan of ``width_px`` columns to the polar image.
+
+    Returns:
+        map_col, map_row: float32 arrays (height_px, width_px) of polar column/row per pixel,
+        -1 outside the fan; resolution_m: metres per Cartesian pixel.
+    """
+    b = geometry.bearings_rad
+    r_max = geometry.range_max_m
+    half_width_m = r_max * max(np.sin(np.max(np.abs(b))), 1e-6) if np.max(np.abs(b)) < np.pi / 2 \
+        else r_max
+    resolution_m = 2.0 * half_width_m / width_px
+    height_px = int(np.ceil(r_max / resolution_m))
+    cols = (np.arange(width_px) + 0.5) * resolution_m - half_width_m  # rightward = -y
+    rows = (height_px - np.arange(height_px) - 0.5) * resolution_m  # forward x
+    x, y = np.meshgrid(rows, -cols, indexing="ij")
+    rng = np.hypot(x, y)
+    bearing = np.arctan2(y, x)
+    map_col = geometry.column_of_bearing(bearing)
+    map_row = geometry.row_of_range(rng)
+    outside = np.isnan(map_col) | np.isnan(map_row)
+    map_col[outside] = -1.0
+    map_row[outside] = -1.0
+    return map_col.astype(np.float32), map_row.astype(np.float32), resolution_m
+
+
+def polar_to_cartesian(polar: np.ndarray, geometry: SonarGeometry, width_px: int = 512
+                       ) -> tuple[np.ndarray, float]:
+    """Resample a polar image (n_range_bins, n_beams) onto the Cartesian fan.
+
+    Returns:
+        The fan image (float32, 0 outside the fan) and its resolution in m per pixel.
+    """
+    if polar.shape != geometry.shape:
+        raise HullSlamError(
+            f"polar image has shape {polar.shape}, the sonar geometry says {geometry.shape}"
+        )
+    map_col, map_row, res = cartesian_maps(geometry, width_px)
+    fan = cv2.remap(polar.astype(np.float32), map_col, map_row, interpolation=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    return fan, res
