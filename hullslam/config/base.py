@@ -43,6 +43,11 @@ def format_validation_error(exc: ValidationError, data: Any = None, source: str 
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = "unknown key (misspelled?)"
+        elif err["type"] in ("union_tag_not_found", "union_tag_invalid"):
+            ctx = err.get("ctx", {})
+            loc = f"{loc}.{str(ctx.get('discriminator', 'type')).strip(chr(39))}"
+            msg = (f"must be one of {ctx['expected_tags']}" if "expected_tags" in ctx
+                   else "is required")
         msg = msg.replace("Input should be", "must be").replace("Value error, ", "")
         prefix = f"{source}: " if source else ""
         lines.append(f"{prefix}{loc or '<root>'}: {msg}")
@@ -124,3 +129,16 @@ def load_config(model: type[M], path: Path | str | None = None,
 def dump_yaml(model: BaseModel) -> str:
     """The config as YAML, in field order."""
     return yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False)
+
+
+def section_of(model: BaseModel, section: str | None) -> BaseModel:
+    """The sub-config at a dotted path (``sonar``, ``sensors.imu``), or the model itself."""
+    node = model
+    for part in (section.split(".") if section else ()):
+        child = getattr(node, part, None) if part in type(node).model_fields else None
+        if not isinstance(child, BaseModel):
+            names = ", ".join(n for n, f in type(node).model_fields.items()
+                              if isinstance(getattr(node, n), BaseModel))
+            raise HullSlamError(f"config section '{section}' does not exist; sections: {names}")
+        node = child
+    return node

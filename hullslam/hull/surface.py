@@ -55,7 +55,8 @@ class Hull:
     @property
     def girth_breaks_m(self) -> np.ndarray:
         """Girth at the six region boundaries, shape (6,): 0, side end, bilge end, ..., total."""
-        side, bilge, bottom = self.flat_side_m, 0.5 * np.pi * self.bilge_radius_m, self.flat_bottom_m
+        side, bottom = self.flat_side_m, self.flat_bottom_m
+        bilge = 0.5 * np.pi * self.bilge_radius_m
         return np.cumsum([0.0, side, bilge, bottom, bilge, side])
 
     @property
@@ -139,10 +140,9 @@ class Hull:
         yaw = np.asarray(yaw_rad, dtype=float)
         c, sn = np.cos(yaw), np.sin(yaw)
         zero, one = np.zeros_like(c), np.ones_like(c)
-        hRb = np.stack(
-            [np.stack([c, -sn, zero], -1), np.stack([sn, c, zero], -1), np.stack([zero, zero, one], -1)],
-            axis=-2,
-        )
+        rows = [np.stack([c, -sn, zero], -1), np.stack([sn, c, zero], -1),
+                np.stack([zero, zero, one], -1)]
+        hRb = np.stack(rows, axis=-2)
         return self.frame(s, g) @ hRb, self.point(s, g)
 
     # --- 3-D -> chart ----------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""The simulator: robot kinematics and missions, sensor models, the sonar renderer, scenarios."""

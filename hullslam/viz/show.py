@@ -1,0 +1,124 @@
+"""``hullslam show``: one sonar frame (polar and Cartesian) and where the robot is on the hull."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Polygon, Rectangle  # noqa: E402
+
+from hullslam.geometry.sonar import polar_to_cartesian  # noqa: E402
+from hullslam.hull.surface import REGIONS  # noqa: E402
+from hullslam.io.recording import Recording  # noqa: E402
+
+OBJECT_COLOURS = {
+    "weld_butt": "0.55", "weld_seam": "0.7", "sea_chest_grating": "tab:blue", "hole": "black",
+    "anode": "tab:orange", "depth_marking": "tab:green", "bilge_keel": "tab:brown",
+}
+
+
+def _display(image: np.ndarray) -> np.ndarray:
+    """Intensity scaled for the eye: robust max, square-root contrast."""
+    img = image.astype(np.float32)
+    top = np.percentile(img, 99.5) or 1.0
+    return np.sqrt(np.clip(img / top, 0.0, 1.0))
+
+
+def show_frame(recording: Recording, k: int, out: Path | str) -> Path:
+    """Draw frame k: polar image, Cartesian fan and the hull chart (or plate) with the pose.
+
+    Works with any recording folder of the contract; the chart panel needs groundtruth.csv
+    (and hull.yaml and objects.yaml for the hull outline and the objects).
+    """
+    geometry = recording.geometry
+    image = _display(recording.frame(k))
+    fan, res = polar_to_cartesian(image, geometry, width_px=600)
+    t = float(recording.frame_t[k])
+
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.4), gridspec_kw={"width_ratios": [1, 1.5, 1.6]})
+    ax = axes[0]
+    b = np.rad2deg(geometry.bearings_rad)
+    r = geometry.ranges_m
+    ax.imshow(image, cmap="copper", origin="upper", aspect="auto",
+              extent=(b[0], b[-1], r[-1], r[0]))
+    ax.invert_yaxis()
+    ax.set_xlabel("bearing [deg] (left +)")
+    ax.set_ylabel("slant range [m]")
+    ax.set_title(f"polar frame {k} (t = {t:.1f} s)")
+
+    ax = axes[1]
+    h, w = fan.shape
+    ax.imshow(fan, cmap="copper", origin="upper", extent=(-w / 2 * res, w / 2 * res, 0, h * res))
+    ax.set_xlabel("starboard of the sonar  <-  [m]  ->  (image right)")
+    ax.set_ylabel("forward [m]")
+    ax.set_title("Cartesian fan")
+    ax.set_aspect("equal")
+
+    _draw_chart(axes[2], recording, t)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _draw_chart(ax, recording: Recording, t: float) -> None:
+    gt = recording.groundtruth
+    if gt is None:
+        ax.text(0.5, 0.5, "no groundtruth.csv:\nposition unknown", ha="center", va="center",
+                transform=ax.transAxes)
+        ax.set_axis_off()
+        return
+    x, y = gt.position[:, 0], gt.position[:, 1]
+    yaw = gt.yaw
+    label_x, label_y = "plate x [m]", "plate y (down the hull) [m]"
+    if recording.hull is not None:
+        x, y = recording.hull.plate_to_chart(x, y)
+        yaw = yaw + np.deg2rad(recording.hull.plate_origin.yaw_deg)
+        label_x, label_y = "s along the ship [m]", "g girth from the port waterline [m]"
+    i = int(np.clip(np.searchsorted(gt.t, t), 0, len(gt) - 1))
+
+    pad = 12.0
+    view = (x.min() - pad, x.max() + pad, y.min() - pad / 2, y.max() + pad / 2)
+    hull = recording.hull_model
+    if hull is not None:
+        breaks = hull.girth_breaks_m
+        for gb, name in zip(breaks[:-1], REGIONS, strict=True):
+            ax.axhline(gb, color="0.8", lw=0.8, zorder=0)
+            ax.text(view[0], gb, " " + name.replace("_", " "), fontsize=7, color="0.5", va="top")
+        view = (view[0], view[1], max(view[2], 0.0), min(view[3], hull.girth_total_m))
+    for obj in recording.objects or ():
+        if obj.type in ("weld_butt", "weld_seam"):
+            lw = 0.5
+        else:
+            lw = 1.0
+        ax.add_patch(Rectangle((obj.s_m - obj.length_m / 2, obj.g_m - obj.width_m / 2),
+                               obj.length_m, obj.width_m, lw=lw,
+                               color=OBJECT_COLOURS.get(obj.type, "tab:red"),
+                               fill=obj.type not in ("weld_butt", "weld_seam"), alpha=0.8))
+    ax.plot(x, y, color="tab:blue", lw=1.0, label="ground truth")
+    ax.plot(x[0], y[0], "o", color="tab:green", ms=5, label="start")
+    geometry = recording.geometry
+    # The sonar's footprint (flat approximation, for orientation only) at this frame.
+    c, s = np.cos(yaw[i]), np.sin(yaw[i])
+    sx, sy = x[i] + c * geometry.mount_x_m, y[i] + s * geometry.mount_x_m
+    b = geometry.bearings_rad
+    reach = geometry.range_max_m
+    fan = [(sx, sy)] + [(sx + reach * np.cos(yaw[i] + a), sy + reach * np.sin(yaw[i] + a))
+                        for a in np.linspace(b[0], b[-1], 30)]
+    # Chart coordinates are drawn directly, s to the right and g downwards (the hull seen from
+    # inside, as a mirror of the view from the water); the robot's left is yaw + 90 deg.
+    ax.add_patch(Polygon(fan, closed=True, color="tab:orange", alpha=0.2, label="sonar view"))
+    ax.plot(x[i], y[i], "s", color="tab:red", ms=6, label="robot")
+    ax.set_xlim(view[0], view[1])
+    ax.set_ylim(view[3], view[2])  # g grows downwards, as on the hull
+    ax.set_aspect("equal")
+    ax.set_xlabel(label_x)
+    ax.set_ylabel(label_y)
+    ax.set_title("position on the hull")
+    ax.legend(loc="lower right", fontsize=7)
