@@ -20,7 +20,7 @@ def _progress(quiet: bool):
 
     def wrap(iterable: Iterable[T], total: int, label: str) -> Iterator[T]:
         yield from tqdm(iterable, total=total, desc=label, unit="frame", disable=quiet,
-                        dynamic_ncols=True, leave=False)
+                        dynamic_ncols=True, leave=False, mininterval=0.5)
 
     return wrap
 

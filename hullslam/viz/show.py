@@ -39,8 +39,11 @@ def show_frame(recording: Recording, k: int, out: Path | str) -> Path:
     fan, res = polar_to_cartesian(image, geometry, width_px=600)
     t = float(recording.frame_t[k])
 
-    fig, axes = plt.subplots(1, 3, figsize=(17, 5.4), gridspec_kw={"width_ratios": [1, 1.5, 1.6]})
-    ax = axes[0]
+    fig, axes = plt.subplot_mosaic([["polar", "fan"], ["chart", "chart"]], figsize=(13, 10),
+                                   layout="constrained",
+                                   gridspec_kw={"width_ratios": [1, 1.4],
+                                                "height_ratios": [1, 1]})
+    ax = axes["polar"]
     b = np.rad2deg(geometry.bearings_rad)
     r = geometry.ranges_m
     ax.imshow(image, cmap="copper", origin="upper", aspect="auto",
@@ -50,16 +53,15 @@ def show_frame(recording: Recording, k: int, out: Path | str) -> Path:
     ax.set_ylabel("slant range [m]")
     ax.set_title(f"polar frame {k} (t = {t:.1f} s)")
 
-    ax = axes[1]
+    ax = axes["fan"]
     h, w = fan.shape
     ax.imshow(fan, cmap="copper", origin="upper", extent=(-w / 2 * res, w / 2 * res, 0, h * res))
-    ax.set_xlabel("starboard of the sonar  <-  [m]  ->  (image right)")
+    ax.set_xlabel("lateral [m] (the sonar's left is on the left)")
     ax.set_ylabel("forward [m]")
     ax.set_title("Cartesian fan")
     ax.set_aspect("equal")
 
-    _draw_chart(axes[2], recording, t)
-    fig.tight_layout()
+    _draw_chart(axes["chart"], recording, t)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
@@ -88,10 +90,12 @@ def _draw_chart(ax, recording: Recording, t: float) -> None:
     hull = recording.hull_model
     if hull is not None:
         breaks = hull.girth_breaks_m
-        for gb, name in zip(breaks[:-1], REGIONS, strict=True):
-            ax.axhline(gb, color="0.8", lw=0.8, zorder=0)
-            ax.text(view[0], gb, " " + name.replace("_", " "), fontsize=7, color="0.5", va="top")
         view = (view[0], view[1], max(view[2], 0.0), min(view[3], hull.girth_total_m))
+        for g_lo, g_hi, name in zip(breaks[:-1], breaks[1:], REGIONS, strict=True):
+            ax.axhline(g_lo, color="0.8", lw=0.8, zorder=0)
+            if g_hi > view[2] and g_lo < view[3]:
+                ax.text(view[0], max(g_lo, view[2]), " " + name.replace("_", " "), fontsize=8,
+                        color="0.45", va="top", clip_on=True)
     for obj in recording.objects or ():
         if obj.type in ("weld_butt", "weld_seam"):
             lw = 0.5
