@@ -22,7 +22,7 @@ class HullConfig(StrictModel):
     """Parametric midbody: box section with rounded bilges (see hullslam.hull.surface)."""
 
     length_m: float = Field(200.0, gt=5, le=500)
-    beam_m: float = Field(32.0, gt=2, le=80)
+    beam_m: float = Field(32.0, gt=2, le=150)
     draft_m: float = Field(12.0, gt=1, le=30)
     bilge_radius_m: float = Field(2.0, gt=0.1, le=10)
 
@@ -107,6 +107,7 @@ class WorldConfig(StrictModel):
     bilge_keel: bool = True  # a bilge keel along the middle of the port bilge
     bilge_keel_s_m: tuple[float, float] = (60.0, 140.0)
     bilge_keel_height_m: float = Field(0.35, ge=0.05, le=1.0)
+    bilge_keel_width_m: float = Field(0.2, gt=0.01, le=2.0)  # base of the fin on the chart
     objects: list[ObjectConfig] = []
     fouling: FoulingConfig = FoulingConfig()
     slime_areas: list[SlimeAreaConfig] = []
@@ -150,6 +151,8 @@ class SonarConfig(StrictModel):
     noise_floor: float = Field(0.02, ge=0, le=1)  # additive noise level, relative to the gain
     gain: float = Field(0.35, gt=0, le=10)  # intensity mapped to 1/4 of the full scale
     bit_depth: Literal[8, 16] = 16
+    grazing_exponent: float = Field(1.0, ge=0, le=4)  # backscatter ~ cos(incidence)^this
+    visible_min_bins: int = Field(3, ge=1)  # image bins with lit, unshadowed samples to be seen
     waterline: WaterlineConfig = WaterlineConfig()
 
     @model_validator(mode="after")
@@ -181,6 +184,10 @@ class RobotConfig(StrictModel):
     max_steer_rate_deg_s: float = Field(30.0, gt=0, le=360)
     max_accel_mps2: float = Field(0.05, gt=0, le=2)
     lookahead_m: float = Field(0.8, gt=0.05, le=10)  # path follower look-ahead
+    # Autopilot wiggle: slow Gauss-Markov disturbances of the steering and speed commands.
+    steer_wiggle_deg: float = Field(0.3, ge=0, le=10)  # 1 sigma
+    speed_wiggle_frac: float = Field(0.01, ge=0, le=0.5)  # 1 sigma, relative to the speed
+    wiggle_time_s: float = Field(5.0, gt=0, le=1000)  # correlation time of both
 
 
 class WheelEncoderConfig(StrictModel):
@@ -201,6 +208,9 @@ class ImuConfig(StrictModel):
     gyro_bias_stability_deg_h: float = Field(18.0, ge=0, le=3600)
     accel_noise_ug_rthz: float = Field(60.0, ge=0, le=1e5)
     accel_bias_stability_ug: float = Field(15.0, ge=0, le=1e5)
+    # Correlation time of the in-run (Gauss-Markov) bias; its Allan deviation peaks near 1.9x.
+    bias_corr_time_s: float = Field(100.0, gt=0, le=1e6)
+    attitude_noise_deg: float = Field(0.2, ge=0, le=10)  # roll/pitch output noise, 1 sigma
     orientation_output: bool = True
 
 
@@ -288,7 +298,7 @@ class SlipWindowConfig(StrictModel):
 
 
 class EncoderFailureConfig(StrictModel):
-    """An encoder failure: ``stuck`` (holds its last value), ``zero``, or ``dropout`` (no rows)."""
+    """An encoder failure: ``stuck`` (holds its last value), ``zero``, or ``dropout`` (NaN)."""
 
     sensor: Literal["front", "left", "right", "steer"]
     mode: Literal["stuck", "zero", "dropout"]
