@@ -1,0 +1,232 @@
+"""Phase-correlation registration: sign convention, sub-pixel accuracy, thesis formulas,
+rotation on polar fans, default vs thesis, covariance calibration."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from hullslam import HullSlamError
+from hullslam.frontend import phase_correlation as pc
+from hullslam.frontend.registration import PRESETS, register, register_sonar
+from hullslam.geometry.sonar import SonarGeometry, cartesian_maps
+
+
+def texture(rng: np.random.Generator, shape: tuple[int, int], sigma: float = 3.0,
+            contrast: float = 0.8) -> np.ndarray:
+    """Smooth log-normal random texture, mean about 1."""
+    f = ndimage.gaussian_filter(rng.standard_normal(shape), sigma, mode="wrap")
+    return np.exp(contrast * f / f.std())
+
+
+def fourier_shift(img: np.ndarray, tx: float, ty: float) -> np.ndarray:
+    """I2(row, col) = I1(row - ty, col - tx), circularly, exact for band-limited images."""
+    return np.real(np.fft.ifft2(ndimage.fourier_shift(np.fft.fft2(img), (ty, tx))))
+
+
+def speckle(rng: np.random.Generator, img: np.ndarray, looks: float = 1.0) -> np.ndarray:
+    return img * rng.gamma(looks, 1.0 / looks, img.shape)
+
+
+def fan_pair(rng: np.random.Generator, shape=(160, 320), shift_max=4.0, looks=1.0):
+    """Cartesian-fan-like pair: content shifted, independent speckle, the same fixed fan."""
+    geom = SonarGeometry(fov_deg=130.0, n_beams=64, n_range_bins=64)
+    map_col, _, _ = cartesian_maps(geom, shape[1])
+    fan = cv2.resize((map_col >= 0).astype(np.uint8), shape[::-1],
+                     interpolation=cv2.INTER_NEAREST).astype(bool)
+    tex = texture(rng, (shape[0] + 64, shape[1] + 64))
+    tx, ty = rng.uniform(-shift_max, shift_max, 2)
+    a = speckle(rng, tex, looks)[32:-32, 32:-32] * fan
+    b = speckle(rng, fourier_shift(tex, tx, ty), looks)[32:-32, 32:-32] * fan
+    return a, b, (tx, ty)
+
+
+# --- sign convention and accuracy ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("preset", ["default", "thesis"])
+@pytest.mark.parametrize("tx, ty", [(3, -2), (-5, 4), (0, 7)])
+def test_integer_shift_sign_convention(preset, tx, ty):
+    rng = np.random.default_rng(1)
+    i1 = texture(rng, (128, 256))
+    i2 = np.roll(i1, (ty, tx), axis=(0, 1))  # I2(row, col) = I1(row - ty, col - tx)
+    r = register(i1, i2, polar=True, preset=preset)
+    assert (round(r.tx_px), round(r.ty_px)) == (tx, ty)
+    if preset == "default":
+        assert abs(r.tx_px - tx) < 0.05 and abs(r.ty_px - ty) < 0.05
+
+
+@pytest.mark.parametrize("tx, ty", [(0.3, -1.7), (2.45, 0.8), (-3.6, -0.25)])
+def test_subpixel_shift_clean_and_speckled(tx, ty):
+    rng = np.random.default_rng(2)
+    tex = texture(rng, (192, 320))
+    shifted = fourier_shift(tex, tx, ty)
+    clean = register(tex.astype(np.float32), shifted.astype(np.float32), polar=True)
+    assert abs(clean.tx_px - tx) < 0.05 and abs(clean.ty_px - ty) < 0.05
+    noisy = register(speckle(rng, tex, 4.0), speckle(rng, shifted, 4.0), polar=True)
+    assert abs(noisy.tx_px - tx) < 0.1 and abs(noisy.ty_px - ty) < 0.1
+    assert noisy.psr < clean.psr
+    assert noisy.cov.shape == (2, 2) and np.all(np.linalg.eigvalsh(noisy.cov) > 0)
+
+
+def test_uint8_input_and_errors():
+    rng = np.random.default_rng(3)
+    tex = texture(rng, (96, 128))
+    a = np.clip(tex * 60, 0, 255).astype(np.uint8)
+    b = np.roll(a, 2, axis=1)
+    assert abs(register(a, b, polar=True).tx_px - 2.0) < 0.1
+    with pytest.raises(HullSlamError, match="default.*thesis|thesis.*default"):
+        register(a, b, polar=True, preset="nope")
+    with pytest.raises(HullSlamError, match="shape"):
+        register(a, b[:, :-1], polar=True)
+    assert set(PRESETS) == {"default", "thesis"}
+
+
+# --- thesis formulas on known answers ------------------------------------------------------
+
+
+def test_ren_estimator_known_values():
+    s = np.zeros((9, 11))
+    s[4, 5] = 1.0
+    s[4, 6], s[4, 4] = 0.5, 0.1  # D_x = 0.4 -> 0.4 / 1.4
+    s[5, 5], s[3, 5] = 0.2, 0.6  # D_y = -0.4 -> -0.4 / 1.4
+    row, col, peak = pc.ren_subpixel_peak(s)
+    assert peak == 1.0
+    assert col == pytest.approx(5 + 0.4 / 1.4) and row == pytest.approx(4 - 0.4 / 1.4)
+    # Symmetric neighbours: no sub-pixel offset; peak on the edge wraps around.
+    e = np.zeros((8, 8))
+    e[0, 3], e[7, 3], e[1, 3] = 1.0, 0.3, 0.3
+    assert pc.ren_subpixel_peak(e)[:2] == pytest.approx((0.0, 3.0))
+
+
+def test_ren_estimator_on_sinc_peak():
+    # Ideal phase-correlation peak (eq. 6-6) at a known sub-pixel position: Ren is exact at 0
+    # and +-0.5 and biased in between, by less than 0.1 px for a pure sinc.
+    for t in (0.0, 0.2, 0.5):
+        x = np.arange(-8, 9)
+        s = np.sinc(x[None, :] - t) * np.sinc(x[:, None] - 0.0)
+        row, col, _ = pc.ren_subpixel_peak(s)
+        assert abs(col - 8 - t) < 0.1 and abs(row - 8) < 1e-12
+
+
+def test_butterworth_values():
+    assert pc.butterworth(0.0, 0.2, 2) == pytest.approx(1.0)
+    # Eq. 6-11 as written has no square root: H(fc) = 1/2 (not the 1/sqrt(2) of |H| for the
+    # textbook Butterworth).
+    assert pc.butterworth(0.2, 0.2, 2) == pytest.approx(0.5)
+    assert pc.butterworth(0.4, 0.2, 2) == pytest.approx(1.0 / 17.0)
+    r = pc.centred_frequency_radius((8, 10))
+    assert r[4, 5] == 0.0 and r[4, 0] == pytest.approx(0.5) and r[0, 5] == pytest.approx(0.5)
+
+
+def test_flood_fill_cutoff_on_synthetic_phase_matrix():
+    rng = np.random.default_rng(4)
+    h, w = 128, 160
+    r = pc.centred_frequency_radius((h, w))
+    # Constant phase inside radius 0.15, another constant outside: the gradient is a closed
+    # ring at r = 0.15 that stops the fill. (Random phase outside can leak through its
+    # low-gradient pixels, the thesis method's known weakness.)
+    phase = np.where(r < 0.15, 0.0, np.pi / 2)
+    fc = pc.flood_fill_cutoff(np.exp(1j * phase), tolerance=0.24)
+    assert 0.15 - 3.0 / h < fc < 0.15 + 1.0 / h
+    # Nothing coherent: the region is (about) the seed only.
+    assert pc.flood_fill_cutoff(np.exp(1j * rng.uniform(-np.pi, np.pi, (h, w))), 0.05) < 0.06
+
+
+def test_psr_single_spike():
+    n = 50 * 40
+    s = np.zeros((50, 40))
+    s[10, 20] = 1.0
+    # mean 1/N, std (ddof 1) 1/sqrt(N)
+    assert pc.peak_to_sidelobe_ratio(s, 1.0) == pytest.approx((1 - 1 / n) * np.sqrt(n))
+
+
+def test_gaussian_subpixel_exact_on_gaussian_peak():
+    y, x = np.mgrid[0:21, 0:21]
+    s = np.exp(-((x - 10.3) ** 2 + (y - 9.8) ** 2) / (2 * 1.5**2))
+    d_row, d_col, hess = pc.gaussian_subpixel_peak(s, 10, 10)
+    assert d_col == pytest.approx(0.3) and d_row == pytest.approx(-0.2)
+    assert hess == pytest.approx(np.diag([-1 / 1.5**2] * 2))
+
+
+def test_half_spectrum_dft_matches_irfft2():
+    rng = np.random.default_rng(5)
+    img = rng.standard_normal((12, 10))
+    spec = np.fft.rfft2(img)
+    vals = pc.half_spectrum_dft(spec, img.shape, np.array([0.0, 3.0]), np.array([1.0, 7.0]))
+    assert vals == pytest.approx(img[np.ix_([0, 3], [1, 7])])
+
+
+# --- sonar rotation + translation ----------------------------------------------------------
+
+
+def polar_view(tex: np.ndarray, geom: SonarGeometry, x: float, y: float, yaw: float,
+               res: float) -> np.ndarray:
+    """Polar image of a texture (centre = origin, x along columns, y up) from a sonar pose."""
+    r = geom.ranges_m[:, None]
+    b = geom.bearings_rad[None, :] + yaw
+    cols = tex.shape[1] / 2 + (x + r * np.cos(b)) / res
+    rows = tex.shape[0] / 2 - (y + r * np.sin(b)) / res
+    return cv2.remap(tex.astype(np.float32), cols.astype(np.float32), rows.astype(np.float32),
+                     cv2.INTER_CUBIC)
+
+
+@pytest.mark.parametrize("preset", ["default", "thesis"])
+def test_rotation_sign_and_value(preset):
+    geom = SonarGeometry(fov_deg=120.0, n_beams=256, n_range_bins=256, range_min_m=1.0,
+                         range_max_m=6.0)
+    spacing = np.deg2rad(120.0) / 255
+    rng = np.random.default_rng(6)
+    tex = texture(rng, (1400, 1400), sigma=4.0)
+    dtheta = 3.3 * spacing  # CCW: content moves to higher columns
+    p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
+    p2 = polar_view(tex, geom, 0.0, 0.0, dtheta, 0.01)
+    res = register_sonar(p1, p2, geom, preset, width_px=512)
+    assert res.rotation.tx_px > 0
+    tol = 0.1 if preset == "default" else 0.3  # thesis: Butterworth pulls to whole beams
+    assert res.dtheta_rad == pytest.approx(dtheta, abs=tol * spacing)
+    assert abs(res.x_m) < 0.01 and abs(res.y_m) < 0.01
+    assert res.cov.shape == (3, 3)
+
+
+def test_sonar_translation_in_metres():
+    geom = SonarGeometry(fov_deg=120.0, n_beams=256, n_range_bins=256, range_min_m=1.0,
+                         range_max_m=6.0)
+    rng = np.random.default_rng(7)
+    tex = texture(rng, (1400, 1400), sigma=4.0)
+    p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
+    # Forward only: a sideways move also shifts bearings, which the polar step takes for a
+    # rotation (thesis 6-4-2); that coupling is not compensated yet.
+    p2 = polar_view(tex, geom, 0.06, 0.0, 0.0, 0.01)  # forward 6 cm
+    res = register_sonar(p1, p2, geom, width_px=512)
+    assert res.x_m == pytest.approx(0.06, abs=0.003)
+    assert res.y_m == pytest.approx(0.0, abs=0.003)
+    assert abs(res.dtheta_rad) < np.deg2rad(0.2)
+
+
+# --- default vs thesis, covariance calibration ---------------------------------------------
+
+
+def test_default_beats_thesis_on_speckled_fans():
+    rng = np.random.default_rng(8)
+    err = {"default": [], "thesis": []}
+    for _ in range(6):
+        a, b, (tx, ty) = fan_pair(rng)
+        for preset in err:
+            r = register(a, b, polar=False, preset=preset)
+            err[preset].append(np.hypot(r.tx_px - tx, r.ty_px - ty))
+    assert np.mean(err["default"]) < 0.5 * np.mean(err["thesis"])
+    assert np.mean(err["default"]) < 0.15
+
+
+def test_covariance_calibration():
+    rng = np.random.default_rng(9)
+    z = []
+    for _ in range(30):
+        a, b, (tx, ty) = fan_pair(rng)
+        r = register(a, b, polar=False)
+        e = np.array([r.tx_px - tx, r.ty_px - ty])
+        z.append(e @ np.linalg.solve(r.cov, e) / 2.0)  # per-axis normalised variance
+    assert 0.5 <= np.mean(z) <= 2.0
