@@ -100,6 +100,31 @@ def test_speckle_statistics_match_looks(looks):
     assert ratio == pytest.approx(looks, rel=0.15)
 
 
+@pytest.mark.parametrize("persistence", [0.0, 0.7, 1.0])
+def test_speckle_persistence_is_the_frame_to_frame_correlation(persistence):
+    ren = make(sonar={"speckle_looks": 1.0, "gain": 4.0, "speckle_persistence": persistence})
+    a, _ = render(ren, 60.0, 30.0, seed=1)
+    b, _ = render(ren, 60.0, 30.0, seed=2)  # same place, another frame
+    block = (slice(150, 400), slice(100, 156))
+    x = a[block] / a[block].mean(axis=1, keepdims=True)  # remove the slow range dependence
+    y = b[block] / b[block].mean(axis=1, keepdims=True)
+    assert np.corrcoef(x.ravel(), y.ravel())[0, 1] == pytest.approx(persistence, abs=0.06)
+    assert x.mean() ** 2 / x.var() == pytest.approx(1.0, rel=0.15)  # still 1 look
+
+
+def test_persistent_speckle_moves_with_the_hull():
+    # Driving 10 range bins straight ahead on the flat bottom: the hull-fixed speckle reappears
+    # 10 rows nearer in the centre beams.
+    ren = make(sonar={"speckle_looks": 1.0, "gain": 4.0, "speckle_persistence": 1.0})
+    dr = ren.sonar.geometry().range_resolution_m
+    a, _ = render(ren, 60.0, 30.0, seed=1)
+    b, _ = render(ren, 60.0 + 10 * dr, 30.0, seed=2)
+    rows, cols = slice(250, 400), slice(124, 132)
+    moved = np.corrcoef(a[rows, cols].ravel(), b[250 - 10:400 - 10, cols].ravel())[0, 1]
+    still = np.corrcoef(a[rows, cols].ravel(), b[rows, cols].ravel())[0, 1]
+    assert moved > 0.5 and abs(still) < 0.2
+
+
 def test_anode_casts_shadow():
     s0, g0 = 100.0, 5.0
     ren = make([anode(s0 + 1.141 + 3.0, g0, size=0.4, height=0.1)])

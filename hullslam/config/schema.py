@@ -146,6 +146,9 @@ class SonarConfig(StrictModel):
     mount_y_m: float = Field(0.0, ge=-3, le=3)
     rate_hz: float = Field(10.0, gt=0, le=50)
     speckle_looks: float = Field(1.0, ge=0.5, le=100)  # 1 = fully developed speckle
+    # Share of the speckle fixed to the hull (the same scatterers seen again from nearly the
+    # same place); the rest is drawn anew every frame. Frame-to-frame correlation of speckle.
+    speckle_persistence: float = Field(0.7, ge=0, le=1)
     insonification_contrast: float = Field(0.3, ge=0, le=1)
     beam_stripe_contrast: float = Field(0.12, ge=0, le=1)
     noise_floor: float = Field(0.02, ge=0, le=1)  # additive noise level, relative to the gain

@@ -52,6 +52,7 @@ RANGE_MARGIN_M = 0.5  # extra grid ranges beyond range_max_m (curved hull)
 COARSE = (8, 2)  # grid stride (range, bearing) on which the smooth fouling is evaluated
 HULL_LUT_M = 0.001  # girth step of the section look-up table (nearest entry)
 WAVE_AMPLITUDE_M = 0.25
+SPECKLE_TABLE = 1 << 22  # hull-fixed speckle variates, indexed by a hash of the hull cell
 REVERB_LENGTH_M = 0.8  # decay length of the wave reverberation tail
 
 
@@ -109,6 +110,7 @@ class SonarRenderer:
         self.full = float(2**sonar.bit_depth - 1)
         self._build_grid(range_oversampling)
         self._build_defects()
+        self._build_speckle(geo)
         g_lut = np.arange(-1.0, hull.girth_total_m + 1.0, HULL_LUT_M)
         pts, frames = hull.point(0.0, g_lut), hull.frame(0.0, g_lut)
         self._lut_g0 = float(g_lut[0])
@@ -117,6 +119,50 @@ class SonarRenderer:
                      (pts[:, 1], pts[:, 2], frames[:, 1, 1], frames[:, 2, 1])]
 
     # --- pose-independent precomputation ---------------------------------------------------
+    def _build_speckle(self, geo) -> None:
+        """The hull-fixed part of the speckle: Gamma(persistence * looks) variates, one per
+        hull cell of one range bin, looked up by a hash of the cell (no spatial period).
+
+        Gamma(a) + Gamma(b) = Gamma(a + b), so with the per-frame Gamma((1 - persistence) *
+        looks) the speckle stays exactly Gamma(looks) distributed, with frame-to-frame
+        correlation ``persistence`` wherever a bin sees the same hull cell again.
+        """
+        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
+        self._speckle_table = None
+        if keep > 0:
+            self._speckle_table = self.rng.standard_gamma(keep * looks, size=SPECKLE_TABLE,
+                                                          dtype=np.float32)
+            self._speckle_key = np.uint64(self.rng.integers(0, 2**63 - 1))
+        # Plate position (body frame) of every bin centre, where its speckle cell lies.
+        p_s, _, _ = self._plate(np.maximum(geo.ranges_m, 1e-3), geo.bearings_rad)
+        ub, vb = self._body_uv(p_s)
+        self._bin_u, self._bin_v = ub.astype(np.float32), vb.astype(np.float32)
+
+    def _speckle(self, s_m: float, g_m: float, cy: float, sy: float,
+                 rng: np.random.Generator) -> np.ndarray:
+        """Speckle (n_range_bins, n_beams), Gamma(looks) / looks, mean 1."""
+        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
+        shape = self._bin_u.shape
+        if keep >= 1.0:
+            fresh = np.float32(0.0)
+        elif keep == 0.0 and looks == 1.0:  # shape 1 is exponential, which numpy draws faster
+            fresh = rng.standard_exponential(size=shape, dtype=np.float32)
+        else:
+            fresh = rng.standard_gamma((1.0 - keep) * looks, size=shape, dtype=np.float32)
+        if self._speckle_table is None:
+            return fresh * np.float32(1.0 / looks)
+        s = s_m + cy * self._bin_u - sy * self._bin_v
+        g = g_m + sy * self._bin_u + cy * self._bin_v
+        i = np.floor(s / self.dr).astype(np.int64).view(np.uint64)
+        j = np.floor(g / self.dr).astype(np.int64).view(np.uint64)
+        h = (i * np.uint64(0x9E3779B97F4A7C15)) ^ (j * np.uint64(0xC2B2AE3D27D4EB4F)) \
+            ^ self._speckle_key
+        h ^= h >> np.uint64(31)  # splitmix64 finaliser
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= h >> np.uint64(29)
+        fixed = self._speckle_table[(h % np.uint64(SPECKLE_TABLE)).astype(np.int64)]
+        return (fixed + fresh) * np.float32(1.0 / looks)
+
     def _plate(self, r: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, ...]:
         """Where the rays (r, theta) meet the flat plate z_B = 0 (grids of r x theta).
 
@@ -378,7 +424,9 @@ class SonarRenderer:
             counts = seen[:, :-1].sum(axis=1)
             visible = tuple(sorted(self.ids[k] for k, c in zip(present, counts, strict=True)
                                    if c >= self.sonar.visible_min_bins))
-        return SonarRender(self._finish(intensity, sRs, t_son, float(st[2]), float(t_s), rng),
+        speckle = self._speckle(float(s_m), float(g_m), float(cy), float(sy), rng)
+        return SonarRender(self._finish(intensity, speckle, sRs, t_son, float(st[2]),
+                                        float(t_s), rng),
                            visible)
 
     def _slice(self, o: HullObject, s_m: float, g_m: float, cy: float, sy: float
@@ -596,8 +644,9 @@ class SonarRenderer:
         img = cv2.GaussianBlur(img, (1, 5), 0, sigmaY=1.2)
         return (wl.strength * fade) * img
 
-    def _finish(self, intensity: np.ndarray, sRs: np.ndarray, t_son: np.ndarray,
-                z_robot: float, t: float, rng: np.random.Generator) -> np.ndarray:
+    def _finish(self, intensity: np.ndarray, speckle: np.ndarray, sRs: np.ndarray,
+                t_son: np.ndarray, z_robot: float, t: float, rng: np.random.Generator
+                ) -> np.ndarray:
         """Beam blur, waterline, gain maps, noise, speckle, gain and quantisation."""
         cfg = self.sonar
         if self.blur_sigma > 0.3:
@@ -609,12 +658,7 @@ class SonarRenderer:
         intensity *= self.gain_map
         if cfg.noise_floor > 0:
             intensity += np.float32(cfg.noise_floor * cfg.gain)
-        looks = cfg.speckle_looks
-        if looks == 1.0:  # gamma with shape 1 is exponential, which numpy draws faster
-            speckle = rng.standard_exponential(size=intensity.shape, dtype=np.float32)
-        else:
-            speckle = rng.standard_gamma(looks, size=intensity.shape, dtype=np.float32)
-        intensity *= speckle * np.float32(1.0 / looks)
+        intensity *= speckle
         scale = np.float32(0.25 * self.full / cfg.gain)
         out = np.clip(intensity * scale, 0, self.full)
         return out.astype(np.uint16 if cfg.bit_depth == 16 else np.uint8)
