@@ -15,7 +15,6 @@ or a malformed YAML raise a HullSlamError naming the file (and the row).
 from __future__ import annotations
 
 import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from hullslam.config.schema import HullConfig
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.hull.objects import HullObject, read_objects_yaml, write_objects_yaml
 from hullslam.hull.surface import Hull
+from hullslam.io.atomic import AtomicFolder
 from hullslam.io.csvio import read_table, write_rows, write_table
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.trajectory import Trajectory
@@ -246,38 +246,20 @@ def write_poses(path: Path, trajectory: Trajectory) -> None:
                                               *trajectory.quat.T], strict=True)))
 
 
-class RecordingWriter:
-    """Writes a recording folder into a temporary sibling and moves it into place on commit.
-
-    An existing non-empty folder is never overwritten, and a run that fails half way leaves no
-    folder that looks complete.
-    """
+class RecordingWriter(AtomicFolder):
+    """Writes a recording folder; it appears only on :meth:`commit` (see AtomicFolder)."""
 
     def __init__(self, out: Path | str, geometry: SonarGeometry, rate_hz: float | None = None):
-        self.out = Path(out)
-        if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
-            raise HullSlamError(f"{self.out}: already exists and is not empty; choose another "
-                                f"--out or remove it")
-        self.tmp = self.out.parent / f".{self.out.name}.partial"
-        if self.tmp.exists():
-            shutil.rmtree(self.tmp)
-        (self.tmp / "frames").mkdir(parents=True)
+        super().__init__(out)
+        (self.tmp / "frames").mkdir()
         self.geometry = geometry
         self._index: list[int] = []
         self._t: list[float] = []
         sonar = SonarFile.from_geometry(geometry, rate_hz)
         self._write_yaml("sonar.yaml", sonar.model_dump(exclude_none=True))
 
-    def __enter__(self) -> RecordingWriter:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is not None and self.tmp.exists():
-            shutil.rmtree(self.tmp)
-
     def _write_yaml(self, name: str, data: object) -> None:
-        (self.tmp / name).parent.mkdir(parents=True, exist_ok=True)
-        (self.tmp / name).write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+        self.path(name).write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
 
     def add_frame(self, t: float, image: np.ndarray) -> None:
         """Append a polar frame (uint8 or uint16, n_range_bins x n_beams) at time t."""
@@ -316,22 +298,16 @@ class RecordingWriter:
         write_objects_yaml(self.tmp / "objects.yaml", objects)
 
     def write_truth_table(self, name: str, columns: dict[str, np.ndarray]) -> None:
-        (self.tmp / "truth").mkdir(exist_ok=True)
-        write_table(self.tmp / "truth" / name, columns)
+        write_table(self.path(f"truth/{name}"), columns)
 
     def write_truth_rows(self, name: str, header: list[str], rows: list[list[object]]) -> None:
-        (self.tmp / "truth").mkdir(exist_ok=True)
-        write_rows(self.tmp / "truth" / name, header, rows)
+        write_rows(self.path(f"truth/{name}"), header, rows)
 
     def write_truth_text(self, name: str, text: str) -> None:
-        (self.tmp / "truth").mkdir(exist_ok=True)
-        (self.tmp / "truth" / name).write_text(text, encoding="utf-8")
+        self.path(f"truth/{name}").write_text(text, encoding="utf-8")
 
     def commit(self) -> Path:
         """Write frames.csv and move the folder into place."""
         write_table(self.tmp / "frames.csv", {"index": np.asarray(self._index, dtype=float),
                                               "t": np.asarray(self._t)}, fmt=["%d", "%.6f"])
-        if self.out.exists():
-            self.out.rmdir()  # empty, checked at start
-        self.tmp.rename(self.out)
-        return self.out
+        return super().commit()

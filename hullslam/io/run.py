@@ -1,0 +1,50 @@
+"""Run folders (contract in ARCHITECTURE.md): every run writes one, every analysis reads them.
+
+```
+RUN/ config.yaml run.json trajectory_est.tum trajectory_gt.tum metrics.json
+     registrations.csv loop_candidates.csv plots/*.png report.md
+```
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+from hullslam import __version__
+from hullslam.io.atomic import AtomicFolder
+
+LIBRARIES = ("numpy", "scipy", "opencv-python-headless", "scikit-image", "gtsam", "pydantic")
+
+
+def git_commit() -> str:
+    """The commit of the hullslam source tree, or "unknown" outside a git checkout."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent,
+                             capture_output=True, text=True, timeout=5, check=True)
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def library_versions() -> dict[str, str]:
+    versions = {}
+    for name in LIBRARIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+class RunWriter(AtomicFolder):
+    """Writes a run folder; it appears only when :meth:`commit` is called (see AtomicFolder)."""
+
+    def write_run_json(self, seed: int | None, timings_s: dict[str, float], **extra) -> None:
+        info = {"hullslam": __version__, "git_commit": git_commit(),
+                "libraries": library_versions(), "python": platform.python_version(),
+                "host": platform.node(), "seed": seed, "stage_timings_s": timings_s, **extra}
+        self.path("run.json").write_text(json.dumps(info, indent=1) + "\n")
