@@ -1,0 +1,130 @@
+"""Baselines: chain one odometry source (odometry_only) or the current system (dead_reckoning).
+
+Neither optimises: each keyframe is the previous one composed with its odometry, and the
+covariance is propagated in the body frame, cov_k = Ad(D^-1) cov_k-1 Ad(D^-1)^T + cov_D with
+D = b1Tb2 (GTSAM's Pose3 convention: wTb Exp(xi), rotation first). Other constraints are
+counted in ``ignored`` (by type and source): these are baselines, they use one source by design.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from typing import ClassVar
+
+import numpy as np
+
+from hullslam import HullSlamError
+from hullslam.backend.base import BackendWarning, Estimate, describe, invalid_reason
+from hullslam.config.backend import DeadReckoningConfig, OdometryOnlyConfig
+from hullslam.constraints import (
+    Constraint,
+    DepthPrior,
+    HullSurfacePrior,
+    ImuSegment,
+    Keyframe,
+    LandmarkObservation,
+    LoopClosure,
+    Odometry,
+    PosePrior,
+)
+from hullslam.geometry.se3 import inverse
+from hullslam.hull.surface import Hull
+
+FALLBACK_SIGMAS = np.array([0.5, 0.5, 0.5, 5.0, 5.0, 5.0])  # rad, m: a keyframe not chained
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """Adjoint (6, 6) of a pose in GTSAM order (rotation first): [[R, 0], [t^ R, R]]."""
+    R, t = T[:3, :3], T[:3, 3]
+    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+    A = np.zeros((6, 6))
+    A[:3, :3] = R
+    A[3:, 3:] = R
+    A[3:, :3] = tx @ R
+    return A
+
+
+class OdometryOnly:
+    """Chain the Odometry constraints of one source from the first pose prior."""
+
+    name: ClassVar[str] = "odometry_only"
+    # Everything is accepted so configurations validate; only the chosen source is used.
+    supports: ClassVar[frozenset[type]] = frozenset({
+        PosePrior, Odometry, DepthPrior, HullSurfacePrior, ImuSegment, LandmarkObservation,
+        LoopClosure})
+
+    def __init__(self, config: OdometryOnlyConfig | None = None) -> None:
+        self.source = (config or OdometryOnlyConfig()).source
+        self._keys: list[int] = []
+        self._t: list[float] = []
+        self._poses: dict[int, np.ndarray] = {}
+        self._covs: dict[int, np.ndarray] = {}
+        self._warnings: list[BackendWarning] = []
+        self.ignored: Counter[str] = Counter()
+
+    @classmethod
+    def from_config(cls, config: OdometryOnlyConfig, hull: Hull | None = None,
+                    bTs: np.ndarray | None = None) -> OdometryOnly:
+        return cls(config)
+
+    @property
+    def warnings(self) -> list[BackendWarning]:
+        return list(self._warnings)
+
+    def add(self, keyframe: Keyframe, constraints: Sequence[Constraint]) -> None:
+        k = keyframe.key
+        if self._keys and k <= self._keys[-1]:
+            raise HullSlamError(f"backend: keyframe {k} after {self._keys[-1]}; keys must "
+                                "increase")
+        pose = cov = None
+        for c in constraints:
+            problem = invalid_reason(c)
+            if problem:
+                self._warnings.append(BackendWarning(k, describe(c), f"{problem}; skipped"))
+            elif isinstance(c, PosePrior) and c.key == k:
+                pose, cov = np.asarray(c.wTb, dtype=float), np.asarray(c.cov, dtype=float)
+            elif (pose is None and isinstance(c, Odometry) and c.source == self.source
+                  and c.key2 == k and c.key1 in self._poses):
+                D = np.asarray(c.b1Tb2, dtype=float)
+                A = adjoint(inverse(D))
+                pose = self._poses[c.key1] @ D
+                cov = A @ self._covs[c.key1] @ A.T + np.asarray(c.cov, dtype=float)
+            else:
+                src = getattr(c, "source", None)
+                self.ignored[type(c).__name__ + (f"[{src}]" if src else "")] += 1
+        if pose is None:
+            self._warnings.append(BackendWarning(
+                k, "keyframe", f"no '{self.source}' odometry from a known keyframe nor a pose "
+                "prior; the previous pose is held with a large covariance"))
+            prev = self._keys[-1] if self._keys else None
+            pose = self._poses[prev] if prev is not None else np.eye(4)
+            cov = (self._covs[prev] if prev is not None else 0.0) + np.diag(FALLBACK_SIGMAS ** 2)
+        self._keys.append(k)
+        self._t.append(keyframe.t_s)
+        self._poses[k], self._covs[k] = pose, 0.5 * (cov + cov.T)
+
+    def estimate(self) -> Estimate:
+        wTb = np.array([self._poses[k] for k in self._keys]).reshape(-1, 4, 4)
+        return Estimate(np.array(self._keys, dtype=int), np.array(self._t), wTb)
+
+    def marginal_covariance(self, key: int) -> np.ndarray:
+        if key not in self._covs:
+            raise HullSlamError(f"backend: no keyframe {key}")
+        return self._covs[key].copy()
+
+
+class DeadReckoning(OdometryOnly):
+    """The current system: chains the "dead_reckoning" odometry (thesis eq. 7-1, min of the
+    three wheel speeds, gyro heading) made by ``frontend.wheel_odometry.dead_reckoning_odometry``.
+    """
+
+    name: ClassVar[str] = "dead_reckoning"
+
+    def __init__(self, config: DeadReckoningConfig | None = None) -> None:
+        super().__init__(OdometryOnlyConfig(source="dead_reckoning"))
+
+    @classmethod
+    def from_config(cls, config: DeadReckoningConfig, hull: Hull | None = None,
+                    bTs: np.ndarray | None = None) -> DeadReckoning:
+        return cls(config)

@@ -1,0 +1,307 @@
+"""The factor-graph back-end: GTSAM iSAM2, or batch Levenberg-Marquardt over the same factors.
+
+State: one Pose3 per keyframe, X(k) = wTb in the world frame (the ship frame when the hull is
+known), and one Point3 per landmark, L(j). No velocity or bias states: the IMU enters as a
+gyro-preintegrated relative rotation plus an accelerometer gravity direction (see imu.py).
+
+Constraint -> factor:
+  PosePrior          PriorFactorPose3
+  Odometry           BetweenFactorPose3, robust kernel for ``robust_sources`` (default wheels)
+  LoopClosure        BetweenFactorPose3 with ``loop_closure_robust``
+  DepthPrior         CustomFactor on -z of the sensor point (analytic Jacobian)
+  HullSurfacePrior   CustomFactor: height along the normal, body z along the normal
+  ImuSegment         CustomFactor on the relative rotation + AttitudeFactorPose3 (gravity)
+  LandmarkObservation CustomFactor bearing-range of the sonar (bTs), robust
+A keyframe whose constraints cannot place it (all invalid or none relative) is kept with a weak
+prior at its predicted pose; a failing update is rolled back and that keyframe is kept the same
+way. Both are recorded in ``warnings`` with the keyframe and the factor; the run goes on.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import ClassVar
+
+import gtsam
+import numpy as np
+
+from hullslam import HullSlamError
+from hullslam.backend import factors
+from hullslam.backend.base import BackendWarning, Estimate, describe, invalid_reason
+from hullslam.backend.imu import preintegrate_rotation
+from hullslam.config.backend import Isam2Config, RobustConfig
+from hullslam.constraints import (
+    Constraint,
+    DepthPrior,
+    HullSurfacePrior,
+    ImuSegment,
+    Keyframe,
+    LandmarkObservation,
+    LoopClosure,
+    Odometry,
+    PosePrior,
+)
+from hullslam.hull.surface import Hull
+
+# Initial guess for a new pose: compose with the odometry of the first source found here.
+SOURCE_PREFERENCE = ("sonar", "wheels", "dead_reckoning")
+
+
+def X(k: int) -> int:
+    return gtsam.symbol("x", k)
+
+
+def L(j: int) -> int:
+    return gtsam.symbol("l", j)
+
+
+def robust(base: gtsam.noiseModel.Base, cfg: RobustConfig) -> gtsam.noiseModel.Base:
+    """Wrap a noise model in the configured M-estimator (or return it for "none")."""
+    m = gtsam.noiseModel.mEstimator
+    kernel = {"huber": m.Huber, "cauchy": m.Cauchy, "tukey": m.Tukey,
+              "geman_mcclure": m.GemanMcClure}.get(cfg.kernel)
+    if kernel is None:
+        return base
+    return gtsam.noiseModel.Robust.Create(kernel.Create(cfg.threshold), base)
+
+
+def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
+    return gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))
+
+
+class Isam2Backend:
+    """iSAM2 over keyframe poses and landmarks; ``batch: true`` gives the LM reference."""
+
+    name: ClassVar[str] = "isam2"
+    supports: ClassVar[frozenset[type]] = frozenset({
+        PosePrior, Odometry, DepthPrior, HullSurfacePrior, ImuSegment, LandmarkObservation,
+        LoopClosure})
+
+    def __init__(self, config: Isam2Config | None = None, hull: Hull | None = None,
+                 bTs: np.ndarray | None = None) -> None:
+        """hull: needed for HullSurfacePrior; bTs: sonar in body (4, 4) for landmarks."""
+        self.config = config or Isam2Config()
+        self.hull = hull
+        self.bTs = np.eye(4) if bTs is None else np.asarray(bTs, dtype=float)
+        self._keyframes: list[Keyframe] = []
+        self._warnings: list[BackendWarning] = []
+        self._graph = gtsam.NonlinearFactorGraph()  # every factor accepted, for batch/g2o
+        self._initial = gtsam.Values()  # initial guesses of every variable
+        self._landmarks: dict[str, int] = {}
+        self._isam = self._new_isam()
+        self._result: gtsam.Values | None = None  # cached estimate
+        self._marginals: gtsam.Marginals | None = None
+        self.update_times_s: list[float] = []
+
+    @classmethod
+    def from_config(cls, config: Isam2Config, hull: Hull | None = None,
+                    bTs: np.ndarray | None = None) -> Isam2Backend:
+        return cls(config, hull=hull, bTs=bTs)
+
+    # --- Backend protocol --------------------------------------------------------------------
+    @property
+    def warnings(self) -> list[BackendWarning]:
+        return list(self._warnings)
+
+    def add(self, keyframe: Keyframe, constraints: Sequence[Constraint]) -> None:
+        k = keyframe.key
+        if self._keyframes and k <= self._keyframes[-1].key:
+            raise HullSlamError(
+                f"backend: keyframe {k} after {self._keyframes[-1].key}; keys must increase")
+        new = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        placed = False  # a prior or a relative pose to an existing keyframe
+        known = {kf.key for kf in self._keyframes} | {k}
+        usable = []
+        for c in constraints:
+            problem = invalid_reason(c) or self._dangling(c, known, k)
+            if problem:
+                self._warn(k, describe(c), f"{problem}; constraint skipped")
+            else:
+                usable.append(c)
+        priors = [c for c in usable if isinstance(c, PosePrior) and c.key == k]
+        guess = np.asarray(priors[0].wTb, dtype=float) if priors else self._predict(k, usable)
+        for c in usable:
+            if isinstance(c, PosePrior):
+                new.add(gtsam.PriorFactorPose3(X(c.key), gtsam.Pose3(c.wTb), gaussian(c.cov)))
+                placed = placed or c.key == k
+            elif isinstance(c, Odometry | LoopClosure):
+                cfg = (self.config.loop_closure_robust if isinstance(c, LoopClosure) else
+                       self.config.robust if c.source in self.config.robust_sources else None)
+                noise = gaussian(c.cov) if cfg is None else robust(gaussian(c.cov), cfg)
+                new.add(gtsam.BetweenFactorPose3(X(c.key1), X(c.key2), gtsam.Pose3(c.b1Tb2),
+                                                 noise))
+                placed = placed or (c.key2 == k and c.key1 != k)
+            elif isinstance(c, DepthPrior):
+                new.add(factors.depth_factor(X(c.key), c.depth_m, c.sigma_m, c.lever_b))
+            elif isinstance(c, HullSurfacePrior):
+                if self.hull is None:
+                    raise HullSlamError("backend: HullSurfacePrior needs the hull model; "
+                                        "pass hull= to make_backend")
+                new.add(factors.hull_surface_factor(X(c.key), self.hull, c.sigma_height_m,
+                                                    c.sigma_tilt_rad))
+            elif isinstance(c, ImuSegment):
+                self._add_imu(new, c)
+            elif isinstance(c, LandmarkObservation):
+                self._add_landmark(new, values, c, guess if c.key == k else
+                                   self._pose_of(c.key))
+        values.insert(X(k), gtsam.Pose3(guess))
+        if not placed:
+            self._warn(k, "keyframe", "no usable pose prior or relative pose; kept by a weak "
+                       "prior at its predicted pose")
+            new.add(self._fallback_prior(k, guess))
+        self._keyframes.append(keyframe)
+        self._commit(k, new, values, guess, [describe(c) for c in constraints])
+
+    def estimate(self) -> Estimate:
+        result = self._values()
+        keys = np.array([kf.key for kf in self._keyframes], dtype=int)
+        wTb = np.array([result.atPose3(X(int(k))).matrix() for k in keys]).reshape(-1, 4, 4)
+        landmarks = {lid: np.asarray(result.atPoint3(L(j))) for lid, j in self._landmarks.items()}
+        return Estimate(keys, np.array([kf.t_s for kf in self._keyframes]), wTb, landmarks)
+
+    def marginal_covariance(self, key: int) -> np.ndarray:
+        if key not in {kf.key for kf in self._keyframes}:
+            raise HullSlamError(f"backend: no keyframe {key}")
+        if not self.config.batch:
+            return np.asarray(self._isam.marginalCovariance(X(key)))
+        if self._marginals is None:
+            self._marginals = gtsam.Marginals(self._graph, self._values())
+        return np.asarray(self._marginals.marginalCovariance(X(key)))
+
+    # --- extras --------------------------------------------------------------------------------
+    @property
+    def graph(self) -> gtsam.NonlinearFactorGraph:
+        """Every accepted factor (a copy-free view; do not modify)."""
+        return self._graph
+
+    def write_g2o(self, path: Path | str) -> None:
+        """The graph's poses and pose-pose/prior factors as g2o (custom factors are not
+        representable in g2o and are left out by gtsam.writeG2o)."""
+        gtsam.writeG2o(self._graph, self._values(), str(path))
+
+    # --- internals -----------------------------------------------------------------------------
+    def _new_isam(self) -> gtsam.ISAM2:
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(self.config.relinearize_threshold)
+        params.relinearizeSkip = self.config.relinearize_skip
+        params.setFactorization(self.config.factorization)
+        return gtsam.ISAM2(params)
+
+    def _warn(self, key: int, factor: str, message: str) -> None:
+        self._warnings.append(BackendWarning(key, factor, message))
+
+    def _dangling(self, c: Constraint, known: set[int], k: int) -> str | None:
+        keys = [getattr(c, a) for a in ("key1", "key2", "key") if hasattr(c, a)]
+        missing = [key for key in keys if key not in known]
+        if missing:
+            return f"refers to unknown keyframe(s) {missing}"
+        if isinstance(c, Odometry | LoopClosure | ImuSegment) and c.key1 == c.key2:
+            return "relative constraint from a keyframe to itself"
+        if k not in keys:
+            return f"does not involve the keyframe being added ({k})"
+        return None
+
+    def _pose_of(self, key: int) -> np.ndarray:
+        if self._result is not None:
+            return self._result.atPose3(X(key)).matrix()
+        if self.config.batch:  # LM starts from the chained initial guesses
+            return self._initial.atPose3(X(key)).matrix()
+        return self._isam.calculateEstimatePose3(X(key)).matrix()
+
+    def _predict(self, k: int, constraints: Sequence[Constraint]) -> np.ndarray:
+        """Initial guess of keyframe k: previous pose composed with the preferred odometry."""
+        odo = [c for c in constraints if isinstance(c, Odometry | LoopClosure) and c.key2 == k]
+        rank = {s: i for i, s in enumerate(SOURCE_PREFERENCE)}
+        odo.sort(key=lambda c: (isinstance(c, LoopClosure), rank.get(getattr(c, "source", ""),
+                                                                       len(rank))))
+        if odo:
+            return self._pose_of(odo[0].key1) @ odo[0].b1Tb2
+        if self._keyframes:
+            return self._pose_of(self._keyframes[-1].key)
+        return np.eye(4)
+
+    def _fallback_prior(self, k: int, guess: np.ndarray) -> gtsam.NonlinearFactor:
+        sig = np.array([self.config.fallback_sigma_rad] * 3 + [self.config.fallback_sigma_m] * 3)
+        return gtsam.PriorFactorPose3(X(k), gtsam.Pose3(guess),
+                                      gtsam.noiseModel.Diagonal.Sigmas(sig))
+
+    def _add_imu(self, graph: gtsam.NonlinearFactorGraph, seg: ImuSegment) -> None:
+        cfg = self.config.imu
+        pre = preintegrate_rotation(seg, np.deg2rad(cfg.gyro_noise_deg_s_rthz),
+                                    np.deg2rad(cfg.gyro_bias_deg_h) / 3600.0)
+        graph.add(factors.rotation_between_factor(X(seg.key1), X(seg.key2), pre.b1Rb2, pre.cov))
+        if cfg.gravity and pre.up_b2 is not None and pre.dynamic_mps2 <= cfg.max_dynamic_mps2:
+            graph.add(factors.gravity_factor(X(seg.key2), pre.up_b2,
+                                             np.deg2rad(cfg.gravity_sigma_deg)))
+
+    def _add_landmark(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values,
+                      obs: LandmarkObservation, wTb: np.ndarray) -> None:
+        noise = robust(gaussian(obs.cov), self.config.landmark_robust)
+        j = self._landmarks.get(obs.landmark_id)
+        if j is None:
+            # First sighting: the point at (bearing, range) in the sonar plane (elevation 0),
+            # held by a weak prior because one bearing-range leaves the elevation free.
+            j = self._landmarks[obs.landmark_id] = len(self._landmarks)
+            p_s = obs.range_m * np.array([np.cos(obs.bearing_rad), np.sin(obs.bearing_rad), 0.0])
+            w_l = (wTb @ self.bTs @ np.append(p_s, 1.0))[:3]
+            values.insert(L(j), w_l)
+            graph.add(gtsam.PriorFactorPoint3(L(j), w_l, gtsam.noiseModel.Isotropic.Sigma(
+                3, self.config.landmark_prior_sigma_m)))
+        graph.add(factors.bearing_range_factor(X(obs.key), L(j), self.bTs, obs.bearing_rad,
+                                               obs.range_m, noise))
+
+    def _commit(self, k: int, new: gtsam.NonlinearFactorGraph, values: gtsam.Values,
+                guess: np.ndarray, names: list[str]) -> None:
+        """Update; on a failure roll back this keyframe's factors and keep it by a prior."""
+        self._result, self._marginals = None, None
+        start = time.perf_counter()
+        if self.config.batch:
+            self._append(new, values)
+            self.update_times_s.append(time.perf_counter() - start)
+            return
+        try:
+            self._isam.update(new, values)
+            for _ in range(self.config.updates_per_keyframe - 1):
+                self._isam.update()
+            self._append(new, values)
+        except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException et al.
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            self._warn(k, ", ".join(names) or "keyframe", f"update failed ({first}); its "
+                       "factors were dropped and it is kept by a weak prior")
+            self._rebuild()
+            fallback = gtsam.NonlinearFactorGraph()
+            fallback.add(self._fallback_prior(k, guess))
+            only_pose = gtsam.Values()
+            only_pose.insert(X(k), gtsam.Pose3(guess))
+            self._isam.update(fallback, only_pose)
+            self._append(fallback, only_pose)
+        self.update_times_s.append(time.perf_counter() - start)
+
+    def _append(self, new: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> None:
+        self._graph.push_back(new)
+        self._initial.insert(values)
+
+    def _rebuild(self) -> None:
+        """A fresh iSAM2 from the accepted factors, at the last good estimate."""
+        try:
+            current = self._isam.calculateEstimate()
+        except RuntimeError:
+            current = self._initial
+        self._isam = self._new_isam()
+        self._isam.update(self._graph, current)
+
+    def _values(self) -> gtsam.Values:
+        if self._result is None:
+            if self.config.batch:
+                params = gtsam.LevenbergMarquardtParams()
+                params.setMaxIterations(100)
+                params.setRelativeErrorTol(1e-10)
+                params.setAbsoluteErrorTol(1e-12)
+                self._result = gtsam.LevenbergMarquardtOptimizer(
+                    self._graph, self._initial, params).optimize()
+            else:
+                self._result = self._isam.calculateEstimate()
+        return self._result

@@ -1,0 +1,108 @@
+"""Back-end configs: a discriminated union on ``name`` (``backend: {name: isam2, ...}``).
+
+Every model is strict (unknown keys are errors) and bounded. ``make_backend`` in
+``hullslam.backend`` turns one of these into a running back-end.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from hullslam.config.base import StrictModel
+
+
+class RobustConfig(StrictModel):
+    """An M-estimator on whitened residuals; ``threshold`` in sigmas (the kernel's c or k).
+
+    Cauchy is the default: its influence falls off for gross errors (a slipping wheel's
+    residual is hundreds of sigmas), where Huber's stays constant and still drags the estimate.
+    """
+
+    kernel: Literal["none", "huber", "cauchy", "tukey", "geman_mcclure"] = "cauchy"
+    threshold: float = Field(2.5, gt=0, le=100)
+
+
+class KeyframePolicy(StrictModel):
+    """A new keyframe once any limit is reached since the last one (and ``min_interval_s``)."""
+
+    min_interval_s: float = Field(0.1, ge=0, le=60)
+    max_interval_s: float = Field(2.0, gt=0, le=600)
+    distance_m: float = Field(0.25, gt=0, le=50)
+    rotation_deg: float = Field(10.0, gt=0, le=180)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> KeyframePolicy:
+        if self.max_interval_s < self.min_interval_s:
+            raise ValueError("max_interval_s must be at least min_interval_s")
+        return self
+
+
+class ImuFactorConfig(StrictModel):
+    """How ImuSegments become factors: gyro rotation preintegration + a gravity direction.
+
+    gyro_noise_deg_s_rthz: white gyro noise density used for the preintegrated covariance.
+    gyro_bias_deg_h: uncompensated gyro bias, added as a random-walk-like term per second.
+    gravity_sigma_deg: 1-sigma of the accelerometer-mean gravity direction per keyframe (covers
+    the robot's own accelerations, bias and misalignment).
+    max_dynamic_mps2: segments whose mean specific force differs from g by more than this are
+    not used for the gravity direction (the robot is not quasi-static).
+    """
+
+    gyro_noise_deg_s_rthz: float = Field(0.03, ge=0, le=10)
+    gyro_bias_deg_h: float = Field(18.0, ge=0, le=3600)
+    gravity_sigma_deg: float = Field(0.5, gt=0, le=30)
+    max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
+    gravity: bool = True  # use the gravity-direction factor (attitude) at all
+
+
+class Isam2Config(StrictModel):
+    """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
+
+    name: Literal["isam2"] = "isam2"
+    # Relinearise a variable when its update exceeds this (rad or m): the robot moves mm/step.
+    relinearize_threshold: float = Field(1e-4, gt=0, le=10)
+    relinearize_skip: int = Field(1, ge=1, le=1000)
+    # iSAM2 update() calls per keyframe (the extra ones add nothing, they iterate: robust
+    # kernels re-weight and the newest poses converge instead of taking one Gauss-Newton step).
+    updates_per_keyframe: int = Field(2, ge=1, le=20)
+    factorization: Literal["CHOLESKY", "QR"] = "CHOLESKY"
+    batch: bool = False  # reference mode: LM over all factors at every estimate()
+    robust: RobustConfig = RobustConfig()  # for the odometry sources listed below
+    robust_sources: list[str] = ["wheels"]
+    loop_closure_robust: RobustConfig = RobustConfig(kernel="cauchy", threshold=2.5)
+    landmark_robust: RobustConfig = RobustConfig(kernel="huber", threshold=1.345)
+    # A weak prior on a new landmark at its first sighting (one bearing-range leaves its
+    # elevation free); sigma in m.
+    landmark_prior_sigma_m: float = Field(5.0, gt=0, le=1000)
+    # Keyframes with no usable pose constraint are kept by a weak prior at their predicted pose
+    # (sigmas: rotation rad, translation m), and a warning names them.
+    fallback_sigma_rad: float = Field(0.5, gt=0, le=10)
+    fallback_sigma_m: float = Field(5.0, gt=0, le=1000)
+    imu: ImuFactorConfig = ImuFactorConfig()
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
+class OdometryOnlyConfig(StrictModel):
+    """Chain the Odometry constraints of one source from the first pose prior."""
+
+    name: Literal["odometry_only"] = "odometry_only"
+    source: str = "wheels"
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
+class DeadReckoningConfig(StrictModel):
+    """The current system (thesis eq. 7-1): min of the three wheel speeds, gyro heading.
+
+    Consumes the Odometry constraints of source "dead_reckoning" that
+    ``hullslam.frontend.wheel_odometry.dead_reckoning_odometry`` makes.
+    """
+
+    name: Literal["dead_reckoning"] = "dead_reckoning"
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
+BackendConfig = Annotated[
+    Isam2Config | OdometryOnlyConfig | DeadReckoningConfig, Field(discriminator="name")
+]

@@ -1,0 +1,287 @@
+"""Wheel odometry preintegration (tricycle model) and the dead-reckoning baseline (numpy only).
+
+Tricycle (thesis eq. 3-2..3-5): the front wheel, steered at alpha, sits ``arm_m`` ahead of the
+body origin (rear-axle midpoint). Per encoder sample the robot's body speed v and yaw rate w
+are measured twice:
+
+- front wheel: v = v_front cos(alpha), w = v_front sin(alpha) / arm_m;
+- rear wheels: v = (v_left + v_right) / 2, w = (v_right - v_left) / track_m.
+
+Each sample fuses the available readings (NaN = dropout) by weighted least squares with the
+first-order (linearised) covariances of the encoder noise. The chi-square of the disagreement
+between the readings (dof = readings - 2) inflates that sample's covariance when it exceeds its
+99 % gate: a stuck, zeroed or slipping wheel that contradicts the others is down-weighted.
+Slip of all wheels at once (slime) cannot show here: it shows as disagreement with the other
+sources (sonar), which the back-end's robust kernel handles.
+
+Between two keyframes the fused (v, w) are integrated along exact arcs in the tangent plane of
+the hull (the hull is developable, so the chart is an isometry and planar motion in it is exact)
+and the 3 x 3 covariance of (x, y, yaw) is propagated to first order, P <- F P F^T + G Q G^T.
+A model floor proportional to the distance covers what the encoder noise does not (wheel radius
+error, micro-slip); the out-of-plane components (roll, pitch, z) get sigmas that grow with the
+distance (bilge curvature), via ``planar_covariance``.
+
+Wheel sample k reports the speed over (t[k-1], t[k]] (encoder counts over the last period), so
+its value is held over that interval.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hullslam import HullSlamError
+from hullslam.config.schema import RobotConfig, WheelEncoderConfig
+from hullslam.constraints import Odometry, planar_covariance
+from hullslam.geometry.se3 import planar
+from hullslam.measurements import ImuSeries, WheelSeries
+
+CHI2_GATE_99 = {1: 6.63, 2: 9.21}  # chi-square 99 % quantiles by degrees of freedom
+
+
+@dataclass(frozen=True)
+class WheelModel:
+    """Geometry and noise of the wheel odometry.
+
+    speed_sigma_mps: per-sample white noise of each wheel speed reading (incl. quantisation).
+    steer_sigma_rad: per-sample noise of the steering angle.
+    floor_frac: translation sigma per metre travelled (unmodelled error), 1 sigma.
+    floor_yaw_rad_per_m: yaw sigma per metre travelled.
+    tilt_sigma_rad, normal_sigma_m: out-of-plane sigma floors (roll/pitch, z) of one step;
+    tilt_per_m, normal_per_m: their growth per metre (bilge curvature).
+    gap_speed_sigma_mps: speed sigma of a sample with too few readings (value held from the
+    last good sample).
+    """
+
+    arm_m: float = 0.8
+    track_m: float = 0.9
+    speed_sigma_mps: float = 0.0025
+    steer_sigma_rad: float = math.radians(0.06)
+    floor_frac: float = 0.01
+    floor_yaw_rad_per_m: float = math.radians(0.5)
+    tilt_sigma_rad: float = 0.002
+    tilt_per_m: float = 0.5
+    normal_sigma_m: float = 0.002
+    normal_per_m: float = 0.15
+    gap_speed_sigma_mps: float = 0.2
+
+    @classmethod
+    def from_config(cls, robot: RobotConfig, wheels: WheelEncoderConfig, **kw: float
+                    ) -> WheelModel:
+        """The model for a robot and its encoders: white noise plus the quantisation variance
+        of one pulse per sample period (conservative: counts carry over, so it does not add
+        up over time) and the steering quantisation."""
+        pulse_mps = 2.0 * math.pi * robot.wheel_radius_m / wheels.pulses_per_rev * wheels.rate_hz
+        speed = math.sqrt(wheels.speed_noise_mps ** 2 + pulse_mps ** 2 / 12.0)
+        step = 2.0 * math.pi / wheels.steer_steps
+        steer = math.sqrt(math.radians(wheels.steer_noise_deg) ** 2 + step ** 2 / 12.0)
+        return cls(arm_m=robot.arm_m, track_m=robot.track_m, speed_sigma_mps=speed,
+                   steer_sigma_rad=steer, **kw)
+
+
+@dataclass(frozen=True)
+class BodyRates:
+    """Per-sample body speed and yaw rate, held over (t[k-1], t[k]].
+
+    t: (N,) s; v: (N,) m/s; w: (N,) rad/s; cov: (N, 2, 2) of (v, w); chi2: (N,) disagreement
+    of the readings (NaN where fewer than three readings); inflated: (N,) bool, down-weighted.
+    """
+
+    t: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    cov: np.ndarray
+    chi2: np.ndarray
+    inflated: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanarIncrement:
+    """Motion between two times in the tangent plane of the first pose.
+
+    x, y (m) and yaw (rad) of the second pose in the first's body frame; cov (3, 3) of
+    (x, y, yaw) in that frame; distance_m travelled; n_down_weighted samples.
+    """
+
+    x: float
+    y: float
+    yaw: float
+    cov: np.ndarray
+    distance_m: float
+    n_down_weighted: int
+
+
+def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
+    """Body speed and yaw rate of every sample from the three wheel and the steering encoders."""
+    vf, al, vl, vr = (np.asarray(a, dtype=float) for a in
+                      (wheels.v_front, wheels.steer, wheels.v_left, wheels.v_right))
+    n = len(vf)
+    sv2, sa2, arm, half = model.speed_sigma_mps ** 2, model.steer_sigma_rad ** 2, model.arm_m, \
+        0.5 * model.track_m
+    info = np.zeros((n, 2, 2))
+    eta = np.zeros((n, 2))
+    zwz = np.zeros(n)
+    rows = np.zeros(n, dtype=int)
+
+    # Front wheel: (v, w) = (vf cos a, vf sin a / arm) with its linearised 2 x 2 covariance
+    # plus the second-order term sv2 * sa2 (non-zero at rest, where the linearisation is 0).
+    front = np.isfinite(vf) & np.isfinite(al)
+    c, s = np.cos(np.where(front, al, 0.0)), np.sin(np.where(front, al, 0.0))
+    v0 = np.where(front, vf, 0.0)
+    J = np.zeros((n, 2, 2))  # d(v, w) / d(vf, alpha)
+    J[:, 0, 0], J[:, 0, 1] = c, -v0 * s
+    J[:, 1, 0], J[:, 1, 1] = s / arm, v0 * c / arm
+    Cf = J @ np.diag([sv2, sa2]) @ J.transpose(0, 2, 1) + np.diag([1.0, 1.0 / arm ** 2]) * sv2 * sa2
+    Wf = np.linalg.inv(Cf)
+    zf = np.stack([v0 * c, v0 * s / arm], axis=-1)
+    info += Wf * front[:, None, None]
+    eta += np.einsum("nij,nj->ni", Wf, zf) * front[:, None]
+    zwz += np.einsum("ni,nij,nj->n", zf, Wf, zf) * front
+    rows += 2 * front
+
+    # Rear wheels, each one row: v_left = v - half w, v_right = v + half w.
+    for speed, sign in ((vl, -1.0), (vr, 1.0)):
+        ok = np.isfinite(speed)
+        h = np.array([1.0, sign * half])
+        z = np.where(ok, speed, 0.0)
+        info += np.outer(h, h)[None] / sv2 * ok[:, None, None]
+        eta += (h[None] * (z / sv2)[:, None]) * ok[:, None]
+        zwz += z * z / sv2 * ok
+        rows += ok
+
+    det = info[:, 0, 0] * info[:, 1, 1] - info[:, 0, 1] * info[:, 1, 0]
+    good = (rows >= 2) & (det > 1e-9 * np.maximum(info[:, 0, 0] * info[:, 1, 1], 1e-300))
+    cov = np.empty((n, 2, 2))
+    cov[good] = np.linalg.inv(info[good])
+    x = np.zeros((n, 2))
+    x[good] = np.einsum("nij,nj->ni", cov[good], eta[good])
+    dof = rows - 2
+    chi2 = np.full(n, np.nan)
+    chi2[good & (dof > 0)] = np.maximum(
+        zwz - np.einsum("ni,ni->n", x, eta), 0.0)[good & (dof > 0)]
+    gate = np.array([CHI2_GATE_99.get(int(d), np.inf) for d in dof])
+    inflated = good & (chi2 > gate)
+    cov[inflated] *= (chi2[inflated] / dof[inflated])[:, None, None]
+
+    # Samples with too few readings hold the last good value with a large covariance.
+    gap = np.diag([model.gap_speed_sigma_mps ** 2, (model.gap_speed_sigma_mps / arm) ** 2])
+    held = np.maximum.accumulate(np.where(good, np.arange(n), -1))
+    x[~good] = np.where((held >= 0)[:, None], x[np.maximum(held, 0)], 0.0)[~good]
+    cov[~good] = gap
+    return BodyRates(t=np.asarray(wheels.t, dtype=float), v=x[:, 0], w=x[:, 1], cov=cov,
+                     chi2=chi2, inflated=inflated | ~good)
+
+
+def integrate(rates: BodyRates, t0_s: float, t1_s: float, model: WheelModel) -> PlanarIncrement:
+    """Integrate body rates over [t0_s, t1_s] into a planar increment with its covariance."""
+    t = rates.t
+    if t1_s < t0_s:
+        raise HullSlamError(f"wheel odometry: keyframe times not increasing ({t0_s} > {t1_s})")
+    lo = int(np.searchsorted(t, t0_s, side="right"))
+    hi = min(int(np.searchsorted(t, t1_s, side="left")), len(t) - 1)
+    x = y = yaw = dist = 0.0
+    P = np.zeros((3, 3))
+    n_down = 0
+    for k in range(max(lo, 1), hi + 1):
+        dt = min(t[k], t1_s) - max(t[k - 1], t0_s)
+        if dt <= 0.0:
+            continue
+        v, w = rates.v[k], rates.w[k]
+        step, dyaw = v * dt, w * dt
+        half = 0.5 * dyaw
+        sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0
+        chord = step * sinc
+        phi = yaw + half
+        cp, sp = math.cos(phi), math.sin(phi)
+        F = np.array([[1.0, 0.0, -chord * sp], [0.0, 1.0, chord * cp], [0.0, 0.0, 1.0]])
+        # d(x, y, yaw)/d(v, w); the chord's dependence on w is second order and left out.
+        G = np.array([[dt * cp, -0.5 * chord * sp * dt], [dt * sp, 0.5 * chord * cp * dt],
+                      [0.0, dt]])
+        P = F @ P @ F.T + G @ rates.cov[k] @ G.T
+        x += chord * cp
+        y += chord * sp
+        yaw += dyaw
+        dist += abs(step)
+        n_down += bool(rates.inflated[k])
+    floor = np.array([model.floor_frac, model.floor_frac, model.floor_yaw_rad_per_m]) * dist
+    P = P + np.diag(floor ** 2)
+    return PlanarIncrement(x, y, yaw, P, dist, n_down)
+
+
+def to_odometry(inc: PlanarIncrement, key1: int, key2: int, model: WheelModel,
+                source: str = "wheels") -> Odometry:
+    """The increment as an Odometry constraint; covariance moved to the later body frame."""
+    c, s = math.cos(inc.yaw), math.sin(inc.yaw)
+    J = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # (x, y) into body 2 axes
+    cov3 = J @ inc.cov @ J.T
+    tilt = model.tilt_sigma_rad + model.tilt_per_m * inc.distance_m
+    normal = model.normal_sigma_m + model.normal_per_m * inc.distance_m
+    cov = planar_covariance(cov3, (tilt, tilt, normal))
+    return Odometry(key1, key2, planar(inc.x, inc.y, inc.yaw), cov, source)
+
+
+def wheel_odometry(wheels: WheelSeries, keyframe_t: np.ndarray, model: WheelModel,
+                   first_key: int = 0) -> list[Odometry]:
+    """One "wheels" Odometry per consecutive keyframe pair (keys first_key, first_key + 1, ...)."""
+    rates = fuse_wheels(wheels, model)
+    kt = np.asarray(keyframe_t, dtype=float)
+    return [to_odometry(integrate(rates, kt[i], kt[i + 1], model), first_key + i,
+                        first_key + i + 1, model) for i in range(len(kt) - 1)]
+
+
+def dead_reckoning_rates(wheels: WheelSeries, imu: ImuSeries, model: WheelModel,
+                         gyro_noise_rad_s_rthz: float) -> BodyRates:
+    """The current system's rates (thesis eq. 7-1): v = min(v_front, v_left, v_right) over the
+    readings present, yaw rate = gyro z (the hull normal: on a developable hull the tangent-plane
+    yaw rate is exactly the body z rate) averaged over each wheel period."""
+    t = np.asarray(wheels.t, dtype=float)
+    speeds = np.column_stack([wheels.v_front, wheels.v_left, wheels.v_right])
+    present = np.isfinite(speeds).any(axis=1)
+    v = np.where(present, np.nanmin(np.where(np.isfinite(speeds), speeds, np.inf), axis=1), 0.0)
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (imu.gyro[1:, 2] + imu.gyro[:-1, 2])
+                                                * np.diff(imu.t))])
+    h = np.interp(t, imu.t, heading)
+    dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 1.0))
+    w = np.diff(h, prepend=h[0]) / dt
+    cov = np.zeros((len(t), 2, 2))
+    cov[:, 0, 0] = np.where(present, model.speed_sigma_mps ** 2, model.gap_speed_sigma_mps ** 2)
+    cov[:, 1, 1] = gyro_noise_rad_s_rthz ** 2 / dt
+    return BodyRates(t=t, v=v, w=w, cov=cov, chi2=np.full(len(t), np.nan), inflated=~present)
+
+
+def dead_reckoning_odometry(wheels: WheelSeries, imu: ImuSeries, keyframe_t: np.ndarray,
+                            model: WheelModel, gyro_noise_rad_s_rthz: float = math.radians(0.03),
+                            first_key: int = 0) -> list[Odometry]:
+    """Odometry constraints of source "dead_reckoning" (the baseline) between keyframes."""
+    rates = dead_reckoning_rates(wheels, imu, model, gyro_noise_rad_s_rthz)
+    kt = np.asarray(keyframe_t, dtype=float)
+    return [to_odometry(integrate(rates, kt[i], kt[i + 1], model), first_key + i,
+                        first_key + i + 1, model, source="dead_reckoning")
+            for i in range(len(kt) - 1)]
+
+
+def select_keyframes(rates: BodyRates, candidate_t: np.ndarray, min_interval_s: float,
+                     max_interval_s: float, distance_m: float, rotation_rad: float
+                     ) -> np.ndarray:
+    """Keyframe times among ``candidate_t`` (e.g. sonar frame times), the first always included.
+
+    A candidate becomes a keyframe when, since the last keyframe, at least ``min_interval_s``
+    passed and the wheels moved ``distance_m`` or turned ``rotation_rad``, or when
+    ``max_interval_s`` passed. Distance and turn come from the fused wheel rates.
+    """
+    cand = np.asarray(candidate_t, dtype=float)
+    if len(cand) == 0:
+        return cand
+    dt = np.diff(rates.t, prepend=rates.t[0])
+    dist = np.interp(cand, rates.t, np.cumsum(np.abs(rates.v) * dt))
+    turn = np.interp(cand, rates.t, np.cumsum(rates.w * dt))
+    chosen = [0]
+    for i in range(1, len(cand)):
+        j = chosen[-1]
+        elapsed = cand[i] - cand[j]
+        moved = dist[i] - dist[j] >= distance_m or abs(turn[i] - turn[j]) >= rotation_rad
+        if elapsed >= max_interval_s or (elapsed >= min_interval_s and moved):
+            chosen.append(i)
+    return cand[chosen]

@@ -1,0 +1,128 @@
+"""Contract tests: every registered back-end, same checks (STYLE.md habit 2)."""
+
+import numpy as np
+import pytest
+from pydantic import TypeAdapter, ValidationError
+
+from hullslam import HullSlamError
+from hullslam.backend import BACKENDS, check_supported, make_backend
+from hullslam.config.backend import BackendConfig
+from hullslam.config.base import load_config
+from hullslam.config.schema import ScenarioConfig
+from hullslam.constraints import Keyframe, Odometry, PosePrior
+from hullslam.geometry.se3 import from_quat, inverse
+from hullslam.sim.scenario import simulate_mission
+
+SOURCES = ("wheels", "sonar", "dead_reckoning")
+COV = np.diag([1e-4] * 3 + [1e-4] * 3)
+
+
+@pytest.fixture(scope="module")
+def truth():
+    """True ship-frame keyframe poses of a short turn on the port side (1 s keyframes)."""
+    cfg = load_config(ScenarioConfig, "configs/scenarios/turn_56deg.yaml",
+                      ["mission.lead_in_m=0.5", "mission.lead_out_m=0.5"])
+    mission = simulate_mission(cfg)
+    ship = mission.ship_poses()
+    idx = np.arange(0, len(ship.t), 10)
+    return ship.t[idx], from_quat(ship.position[idx], ship.quat[idx])
+
+
+def backend_config(name):
+    return TypeAdapter(BackendConfig).validate_python({"name": name})
+
+
+def run_exact(name, truth):
+    t, wTb = truth
+    backend = make_backend(backend_config(name))
+    for k in range(len(t)):
+        cs = [PosePrior(0, wTb[0], COV)] if k == 0 else [
+            Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k], COV, s) for s in SOURCES]
+        backend.add(Keyframe(k, float(t[k])), cs)
+    return backend
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_registry_and_config_agree(name):
+    backend = make_backend(backend_config(name))
+    assert type(backend) is BACKENDS[name]
+    assert backend.name == name
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_noise_free_run_is_exact_with_one_pose_per_increasing_key(name, truth):
+    backend = run_exact(name, truth)
+    est = backend.estimate()
+    t, wTb = truth
+    assert np.all(np.diff(est.keys) > 0)
+    assert est.keys.tolist() == list(range(len(t)))
+    assert est.wTb.shape == (len(t), 4, 4)
+    np.testing.assert_allclose(est.t_s, t)
+    np.testing.assert_allclose(est.wTb, wTb, atol=1e-6)
+    assert backend.warnings == []
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_marginals_are_symmetric_positive_definite_and_grow(name, truth):
+    backend = run_exact(name, truth)
+    last = len(truth[0]) - 1
+    for k in (0, last // 2, last):
+        cov = backend.marginal_covariance(k)
+        assert cov.shape == (6, 6)
+        np.testing.assert_allclose(cov, cov.T, atol=1e-12)
+        assert np.linalg.eigvalsh(cov).min() > 0
+    # Chaining odometry without loop closures: the end is less certain than the start.
+    assert np.trace(backend.marginal_covariance(last)) > np.trace(backend.marginal_covariance(0))
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_keys_must_increase(name, truth):
+    backend = run_exact(name, truth)
+    with pytest.raises(HullSlamError, match="keys must increase"):
+        backend.add(Keyframe(0, 99.0), [])
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_nan_input_is_reported_and_the_run_goes_on(name, truth):
+    t, wTb = truth
+    backend = make_backend(backend_config(name))
+    bad = np.full((4, 4), np.nan)
+    for k in range(6):
+        if k == 0:
+            cs = [PosePrior(0, wTb[0], COV)]
+        elif k == 3:  # every source broken at keyframe 3
+            cs = [Odometry(2, 3, bad, COV, s) for s in SOURCES]
+        else:
+            cs = [Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k], COV, s) for s in SOURCES]
+        backend.add(Keyframe(k, float(t[k])), cs)
+    est = backend.estimate()
+    assert est.keys.tolist() == list(range(6))
+    assert np.all(np.isfinite(est.wTb))
+    assert any(w.key == 3 and "Odometry" in w.factor and "non-finite" in w.message
+               for w in backend.warnings)
+    assert any(w.key == 3 and w.factor == "keyframe" for w in backend.warnings)
+    np.testing.assert_allclose(est.wTb[:3], wTb[:3], atol=1e-6)  # what came before is kept
+
+
+def test_check_supported_names_what_would_be_dropped():
+    from hullslam.constraints import HullSurfacePrior
+
+    class Narrow(BACKENDS["isam2"]):
+        supports = frozenset({PosePrior, Odometry})
+
+    with pytest.raises(HullSlamError, match="HullSurfacePrior"):
+        check_supported(Narrow, {Odometry, HullSurfacePrior})
+    for cls in BACKENDS.values():
+        check_supported(cls, {PosePrior, Odometry})
+
+
+def test_config_union_rejects_unknown_names_and_keys():
+    adapter = TypeAdapter(BackendConfig)
+    with pytest.raises(ValidationError, match="isam2"):
+        adapter.validate_python({"name": "ekf"})
+    with pytest.raises(ValidationError, match="extra"):
+        adapter.validate_python({"name": "isam2", "relinearise_threshold": 0.1})
+    with pytest.raises(ValidationError, match="CHOLESKY"):
+        adapter.validate_python({"name": "isam2", "factorization": "LU"})
+    cfg = adapter.validate_python({"name": "isam2", "batch": True, "robust": {"kernel": "huber"}})
+    assert cfg.batch and cfg.robust.kernel == "huber"
