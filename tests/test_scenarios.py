@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from hullslam.config import ScenarioConfig, load_config
+from hullslam.hull.objects import build_objects, read_objects_yaml, write_objects_yaml
 from hullslam.sim.robot import slip_intervals
 from hullslam.sim.scenario import simulate_mission
 
@@ -38,6 +39,14 @@ def test_weld_line_datasets(dataset):
     assert abs(m.motion.s[midway] - (start_s + direction * 15.0)) < 0.05
     # On the vertical flat side, heading never leaves the lane.
     assert np.ptp(m.motion.g) < 0.05
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_a_priori_map_round_trips(path, tmp_path):
+    config = load_config(ScenarioConfig, path)
+    objects = build_objects(config.world, config.hull.build())
+    write_objects_yaml(tmp_path / "objects.yaml", objects)
+    assert read_objects_yaml(tmp_path / "objects.yaml") == objects
 
 
 def test_turn_is_56_4_degrees():

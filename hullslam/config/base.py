@@ -56,11 +56,12 @@ def format_validation_error(exc: ValidationError, data: Any = None, source: str 
 
 def _user_path(loc: tuple[Any, ...], data: Any) -> list[str]:
     """The location as the user wrote it: pydantic adds the tag of a discriminated union
-    (``mission.turn.speed_mps``), which is not a key in the file, so walk the input and drop it."""
+    (``mission.turn.speed_mps``), which is not a key in the file, so walk the input and drop it.
+    """
     parts, node = [], data
     for part in loc:
-        if isinstance(node, dict) and part not in node and node.get("type") == part:
-            continue
+        if isinstance(node, dict) and part not in node and part in node.values():
+            continue  # the tag of a discriminated union (the value of its "type"/"name" key)
         parts.append(str(part))
         if isinstance(node, dict):
             node = node.get(part)

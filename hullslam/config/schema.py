@@ -52,8 +52,8 @@ class ObjectConfig(StrictModel):
     type: ObjectType
     s_m: float
     g_m: float = Field(ge=0)
-    length_m: float = Field(gt=0, le=500)
-    width_m: float = Field(gt=0, le=60)
+    length_m: float = Field(gt=0, le=1000)
+    width_m: float = Field(gt=0, le=1000)  # a weld butt spans the whole girth
     height_m: float = Field(0.0, ge=0, le=1.0)
     label: str | None = None  # text of a depth marking, e.g. "8M"
 
