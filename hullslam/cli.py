@@ -19,7 +19,7 @@ def _progress(quiet: bool):
     """A progress wrapper for library loops: ``progress(iterable, total, label)``."""
 
     def wrap(iterable: Iterable[T], total: int, label: str) -> Iterator[T]:
-        yield from tqdm(iterable, total=total, desc=label, unit="frame", disable=quiet,
+        yield from tqdm(iterable, total=total, desc=label, disable=quiet,
                         dynamic_ncols=True, leave=False, mininterval=0.5)
 
     return wrap
@@ -82,6 +82,75 @@ def show(recording: Path, k: int, out: Path) -> None:
     click.echo(f"wrote {show_frame(rec, k, out)}")
 
 
+@main.command()
+@click.argument("image1", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("image2", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--polar", is_flag=True, help="The images are polar sonar frames (rows range, "
+              "columns beams): tx is a bearing shift in beams.")
+@click.option("--preset", type=click.Choice(["thesis", "default"]), default="default",
+              show_default=True)
+@click.option("--sonar", "sonar_yaml", type=click.Path(dir_okay=False, path_type=Path),
+              help="A recording's sonar.yaml: with --polar, also report rotation_deg.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def register(image1: Path, image2: Path, polar: bool, preset: str, sonar_yaml: Path | None,
+             as_json: bool) -> None:
+    """Register IMAGE2 against IMAGE1 by phase correlation: the motion of the content.
+
+    If IMAGE2(row, col) = IMAGE1(row - ty, col - tx), the result is (tx, ty).
+    """
+    import json
+
+    from hullslam.pipeline import register_images
+
+    result = register_images(image1, image2, polar=polar, preset=preset, sonar_yaml=sonar_yaml)
+    if as_json:
+        click.echo(json.dumps(result))
+    else:
+        click.echo("  ".join(f"{k} {v:.4f}" if isinstance(v, float) else f"{k} {v}"
+                             for k, v in result.items()))
+
+
+@main.command()
+@click.argument("recording", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Run folder to write (must not exist or be empty).")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Front-end config YAML (see `hullslam config dump frontend`).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override a front-end config value, e.g. sonar_odometry.n_f=2.")
+@click.pass_context
+def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path | None,
+             overrides: tuple[str, ...]) -> None:
+    """Sonar odometry over RECORDING into a run folder."""
+    from hullslam.config import load_config
+    from hullslam.config.frontend import FrontendConfig
+    from hullslam.pipeline import run_odometry
+
+    config = load_config(FrontendConfig, config_path, overrides)
+    summary = run_odometry(recording, out, config, progress=_progress(ctx.obj["quiet"]))
+    click.echo(f"wrote {out}: {summary}")
+
+
+@main.command()
+@click.argument("experiment", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Run folder to write (must not exist or be empty).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override an experiment value, e.g. --set backend.name=dead_reckoning "
+              "(repeatable).")
+@click.pass_context
+def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, ...]) -> None:
+    """Run EXPERIMENT.yaml (dataset, front-ends, back-end) into a run folder."""
+    from hullslam.config import load_config
+    from hullslam.config.experiment import ExperimentConfig
+    from hullslam.pipeline import run_experiment
+
+    config = load_config(ExperimentConfig, experiment, overrides)
+    summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
+                             base_dir=experiment.parent)
+    click.echo(f"wrote {out}: {summary}")
+
+
 @main.group()
 def config() -> None:
     """Inspect configs."""
@@ -90,8 +159,15 @@ def config() -> None:
 @config.command("dump")
 @click.argument("section", required=False)
 def config_dump(section: str | None) -> None:
-    """Print the default scenario config (or one SECTION of it, e.g. sonar) as YAML."""
+    """Print default configs as YAML: the scenario (or a SECTION of it, e.g. sonar), or
+    ``frontend`` for the front-end config of ``hullslam odometry``."""
     from hullslam.config import ScenarioConfig, dump_yaml
     from hullslam.config.base import section_of
+    from hullslam.config.frontend import FrontendConfig
 
-    click.echo(dump_yaml(section_of(ScenarioConfig(), section)), nl=False)
+    head, _, rest = (section or "").partition(".")
+    if head == "frontend":
+        model = section_of(FrontendConfig(), rest or None)
+    else:
+        model = section_of(ScenarioConfig(), section)
+    click.echo(dump_yaml(model), nl=False)

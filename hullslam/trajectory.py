@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from hullslam import HullSlamError
 
@@ -39,6 +40,15 @@ class Trajectory:
         """Rotation about the frame's z axis of each pose, rad (plate frame: the heading)."""
         x, y, z, w = self.quat.T
         return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+    def at(self, t: np.ndarray) -> Trajectory:
+        """Poses at times t (clamped to the span): linear in position, slerp in rotation."""
+        t = np.clip(np.asarray(t, dtype=float), self.t[0], self.t[-1])
+        position = np.column_stack([np.interp(t, self.t, p) for p in self.position.T])
+        if len(self) == 1:
+            return Trajectory(t, position, np.repeat(self.quat, len(t), axis=0), self.frame)
+        quat = Slerp(self.t, Rotation.from_quat(self.quat))(t).as_quat()
+        return Trajectory(t, position, quat, self.frame)
 
     @property
     def distance(self) -> np.ndarray:

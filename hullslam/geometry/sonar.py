@@ -86,24 +86,43 @@ class SonarGeometry:
 
 
 @lru_cache(maxsize=16)
-def cartesian_maps(geometry: SonarGeometry, width_px: int) -> tuple[np.ndarray, np.ndarray, float]:
+def cartesian_maps(geometry: SonarGeometry, width_px: int, ground: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
     """cv2.remap maps from a Cartesian fan of ``width_px`` columns to the polar image.
+
+    Args:
+        geometry: the sonar.
+        width_px: fan width in pixels.
+        ground: False: the fan of slant range and bearing (what the sonar measures, the
+            orthographic approximation when used for motion). True: the projection onto a flat
+            hull plate ``height_m`` below the sonar, exact for the tilt: pixel (x forward,
+            y left) on the plate, measured from the sonar's foot, samples the polar bin at the
+            slant range and sonar-frame bearing of that plate point. Motion measured in this
+            fan is motion on the plate, in metres.
 
     Returns:
         map_col, map_row: float32 arrays (height_px, width_px) of polar column/row per pixel,
         -1 outside the fan; resolution_m: metres per Cartesian pixel.
     """
     b = geometry.bearings_rad
-    r_max = geometry.range_max_m
-    half_width_m = r_max * max(np.sin(np.max(np.abs(b))), 1e-6) if np.max(np.abs(b)) < np.pi / 2 \
-        else r_max
+    h = geometry.height_m if ground else 0.0
+    reach = np.sqrt(max(geometry.range_max_m**2 - h**2, 0.0))
+    widest = float(np.max(np.abs(b)))
+    half_width_m = reach * np.sin(widest) if widest < np.pi / 2 else reach
     resolution_m = 2.0 * half_width_m / width_px
-    height_px = int(np.ceil(r_max / resolution_m))
+    height_px = int(np.ceil(reach / resolution_m))
     cols = (np.arange(width_px) + 0.5) * resolution_m - half_width_m  # rightward = -y
     rows = (height_px - np.arange(height_px) - 0.5) * resolution_m  # forward x
     x, y = np.meshgrid(rows, -cols, indexing="ij")
-    rng = np.hypot(x, y)
-    bearing = np.arctan2(y, x)
+    if ground:
+        # The plate point (x, y, -h) in the sonar frame, pitched down by the tilt about y.
+        tilt = np.deg2rad(geometry.tilt_deg)
+        xs = x * np.cos(tilt) + h * np.sin(tilt)
+        rng = np.sqrt(x**2 + y**2 + h**2)
+        bearing = np.arctan2(y, xs)
+    else:
+        rng = np.hypot(x, y)
+        bearing = np.arctan2(y, x)
     map_col = geometry.column_of_bearing(bearing)
     map_row = geometry.row_of_range(rng)
     outside = np.isnan(map_col) | np.isnan(map_row)
@@ -127,3 +146,15 @@ def polar_to_cartesian(polar: np.ndarray, geometry: SonarGeometry, width_px: int
     fan = cv2.remap(polar.astype(np.float32), map_col, map_row, interpolation=cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
     return fan, res
+
+
+def rotation_of_column_shift(geometry: SonarGeometry, tx_beams: float) -> float:
+    """Sonar rotation (rad, counter-clockwise +) that moves polar content by tx_beams columns.
+
+    A left turn moves the scene to lower bearings, i.e. higher column indices; with
+    non-uniform bearings the shift is read about the central column.
+    """
+    b = geometry.bearings_rad
+    centre = (geometry.n_beams - 1) / 2.0
+    cols = np.arange(geometry.n_beams, dtype=float)
+    return float(np.interp(centre, cols, b) - np.interp(centre + tx_beams, cols, b))

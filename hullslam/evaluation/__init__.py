@@ -1,0 +1,1 @@
+"""Evaluation: accuracy and robustness metrics of estimates against ground truth."""

@@ -1,0 +1,175 @@
+"""Sonar odometry over a recording: register frame pairs, turn sonar motion into body motion
+(thesis Appendix B, exact for the lever arm), reject outliers, chain the plate trajectory.
+
+Body frame B: x forward, y left, origin at the robot's centre of rotation; the sonar sits at
+(mount_x_m, mount_y_m) in B. A registration gives sonar frame 2 in sonar frame 1 (s1Ts2); the
+body moved b1Tb2 = bTs s1Ts2 sTb, i.e. the thesis's v_robot = v_sonar + r_sonar x omega, but
+without linearising the rotation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from hullslam import HullSlamError
+from hullslam.config.frontend import SonarOdometryConfig
+from hullslam.constraints import Odometry, planar_covariance
+from hullslam.frontend.registration import register_sonar
+from hullslam.geometry import se3
+from hullslam.io.recording import Recording
+from hullslam.trajectory import Trajectory
+
+Progress = Callable[[Iterable, int, str], Iterable]
+
+
+@dataclass(frozen=True)
+class SonarOdometryResult:
+    """Every registration of a run, the accepted body motions, and the chained trajectory.
+
+    Per pair p (arrays of shape (P,)): frame indices k1, k2; times t1, t2 (s); the registration
+    (tx_px, ty_px of the Cartesian fan, dtheta_rad, psr of the translation and of the rotation,
+    time_ms); the body motion (dx_m, dy_m forward/left in body 1, dyaw_rad); ``accepted`` and
+    the rejection ``reason`` ("" when accepted). trajectory: the chained body poses in the plate
+    frame at t1[0] and every t2. constraints: one Odometry (source "sonar") per accepted pair,
+    keyed by pair end points (key = pair index, 0 at the start).
+    """
+
+    k1: np.ndarray
+    k2: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+    tx_px: np.ndarray
+    ty_px: np.ndarray
+    dtheta_rad: np.ndarray
+    psr: np.ndarray
+    psr_rotation: np.ndarray
+    time_ms: np.ndarray
+    dx_m: np.ndarray
+    dy_m: np.ndarray
+    dyaw_rad: np.ndarray
+    accepted: np.ndarray
+    reason: tuple[str, ...]
+    trajectory: Trajectory
+    constraints: tuple[Odometry, ...]
+
+    @property
+    def speed_mps(self) -> np.ndarray:
+        """Body speed of each pair from its measured motion, m/s."""
+        return np.hypot(self.dx_m, self.dy_m) / (self.t2 - self.t1)
+
+
+def body_motion(s1Ts2: np.ndarray, cov_sonar: np.ndarray, mount_xy: tuple[float, float]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Body motion b1Tb2 (4, 4) and its planar covariance (x, y, yaw) from the sonar's.
+
+    cov_sonar: (3, 3) covariance of the sonar motion (x, y, yaw).
+    """
+    bTs = se3.planar(mount_xy[0], mount_xy[1], 0.0)
+    b1Tb2 = bTs @ s1Ts2 @ se3.inverse(bTs)
+    # t_b = t_s + (I - R) m, so d t_b / d yaw = -(dR/dyaw) m.
+    yaw = se3.yaw_of(s1Ts2)
+    mx, my = mount_xy
+    jac = np.eye(3)
+    jac[0, 2] = np.sin(yaw) * mx + np.cos(yaw) * my
+    jac[1, 2] = -np.cos(yaw) * mx + np.sin(yaw) * my
+    return b1Tb2, jac @ cov_sonar @ jac.T
+
+
+def _gyro_yaw(rec: Recording, t1: float, t2: float) -> float | None:
+    """Yaw change about body z integrated from the gyro between t1 and t2 (rad)."""
+    if rec.imu is None:
+        return None
+    t, wz = rec.imu.t, rec.imu.gyro[:, 2]
+    inside = (t > t1) & (t < t2)
+    grid = np.concatenate([[t1], t[inside], [t2]])
+    return float(np.trapezoid(np.interp(grid, t, wz), grid))
+
+
+def _wheel_speed(rec: Recording, t1: float, t2: float) -> float | None:
+    """Mean of the thesis's wheel speed min(v_front, v_left, v_right) (eq. 7-1) over [t1, t2]."""
+    if rec.wheels is None:
+        return None
+    w = rec.wheels
+    inside = (w.t >= t1) & (w.t <= t2)
+    if not np.any(inside):
+        return None
+    v = np.nanmin(np.column_stack([w.v_front, w.v_left, w.v_right])[inside], axis=1)
+    return float(np.nanmean(v)) if np.any(np.isfinite(v)) else None
+
+
+def start_pose(rec: Recording) -> np.ndarray:
+    """The known start pose in the plate frame (first ground-truth pose), else the origin."""
+    if rec.groundtruth is None:
+        return np.eye(4)
+    gt = rec.groundtruth.at(np.array([rec.frame_t[0]]))
+    return se3.from_quat(gt.position, gt.quat)[0]
+
+
+def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
+                       progress: Progress = lambda it, total, label: it) -> SonarOdometryResult:
+    """Sonar odometry over every n_f-th frame pair of a recording."""
+    geometry = rec.geometry
+    mount = (geometry.mount_x_m, geometry.mount_y_m)
+    pairs = [(k, k + cfg.n_f) for k in range(0, len(rec) - cfg.n_f, cfg.n_f)]
+    if not pairs:
+        raise HullSlamError(f"{rec.path}: {len(rec)} frames, sonar odometry with n_f = "
+                            f"{cfg.n_f} needs at least {cfg.n_f + 1}")
+    rows: list[dict] = []
+    steps: list[np.ndarray] = []
+    constraints: list[Odometry] = []
+    velocity = np.zeros(3)  # last accepted (dx, dy, dyaw) per second, bridges rejections
+    image2, k_loaded = None, -1
+    sigma_rp = np.deg2rad(cfg.sigma_roll_pitch_deg)
+    for p, (k1, k2) in enumerate(progress(pairs, len(pairs), "register")):
+        image1 = image2 if k_loaded == k1 else rec.frame(k1)
+        image2, k_loaded = rec.frame(k2), k2
+        t1, t2 = float(rec.frame_t[k1]), float(rec.frame_t[k2])
+        dt = t2 - t1
+        reg = register_sonar(image1, image2, geometry, cfg.preset, width_px=cfg.width_px)
+        s1Ts2 = se3.planar(reg.x_m, reg.y_m, reg.dtheta_rad)
+        b1Tb2, cov = body_motion(s1Ts2, reg.cov, mount)
+        dx, dy, dyaw = b1Tb2[0, 3], b1Tb2[1, 3], se3.yaw_of(b1Tb2)
+        psr = min(reg.translation.psr, reg.rotation.psr)
+        reason = ""
+        gyro = _gyro_yaw(rec, t1, t2)
+        wheel = _wheel_speed(rec, t1, t2)
+        if not np.isfinite(psr) or psr < cfg.psr_min:
+            reason = "psr"
+        elif np.hypot(dx, dy) / dt > cfg.max_speed_mps:
+            reason = "speed"
+        elif abs(dyaw) / dt > np.deg2rad(cfg.max_yaw_rate_deg_s):
+            reason = "yaw_rate"
+        elif cfg.gyro_gate_deg is not None and gyro is not None and \
+                abs(dyaw - gyro) > np.deg2rad(cfg.gyro_gate_deg):
+            reason = "gyro"
+        elif cfg.wheel_gate_mps is not None and wheel is not None and \
+                abs(np.hypot(dx, dy) / dt - wheel) > cfg.wheel_gate_mps:
+            reason = "wheels"
+        accepted = reason == ""
+        if accepted:
+            velocity = np.array([dx, dy, dyaw]) / dt
+            constraints.append(Odometry(p, p + 1, b1Tb2,
+                                        planar_covariance(cov, (sigma_rp, sigma_rp, cfg.sigma_z_m)),
+                                        "sonar"))
+            steps.append(b1Tb2)
+        else:
+            steps.append(se3.planar(*(velocity * dt)))
+        rows.append(dict(k1=k1, k2=k2, t1=t1, t2=t2, tx_px=reg.translation.tx_px,
+                         ty_px=reg.translation.ty_px, dtheta_rad=reg.dtheta_rad, psr=psr,
+                         psr_rotation=reg.rotation.psr, time_ms=reg.time_ms, dx_m=dx, dy_m=dy,
+                         dyaw_rad=dyaw, accepted=accepted, reason=reason))
+
+    poses = se3.chain(start_pose(rec), np.asarray(steps).reshape(-1, 4, 4))
+    t = np.array([rec.frame_t[0], *[r["t2"] for r in rows]])
+    trajectory = Trajectory(t, poses[:, :3, 3], se3.quat_xyzw(poses), "plate")
+    cols = {name: np.array([r[name] for r in rows]) for name in
+            ("k1", "k2", "t1", "t2", "tx_px", "ty_px", "dtheta_rad", "psr", "psr_rotation",
+             "time_ms", "dx_m", "dy_m", "dyaw_rad")}
+    return SonarOdometryResult(**{k: v.astype(int) if k in ("k1", "k2") else v.astype(float)
+                                  for k, v in cols.items()},
+                               accepted=np.array([r["accepted"] for r in rows], dtype=bool),
+                               reason=tuple(r["reason"] for r in rows),
+                               trajectory=trajectory, constraints=tuple(constraints))

@@ -1,0 +1,488 @@
+"""Runs: a recording -> front-ends -> (back-end) -> evaluation -> a run folder.
+
+``run_odometry`` (``hullslam odometry``) runs the sonar odometry alone; ``run_experiment``
+(``hullslam run``) runs the whole chain: dataset -> front-ends -> constraints -> back-end ->
+evaluation in the plate frame.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from hullslam import HullSlamError
+from hullslam.backend import BACKENDS, check_supported, make_backend
+from hullslam.config.backend import (
+    BackendConfig,
+    DeadReckoningConfig,
+    Isam2Config,
+    KeyframePolicy,
+    OdometryOnlyConfig,
+)
+from hullslam.config.base import dump_yaml, load_config, read_yaml, validate
+from hullslam.config.experiment import SOURCE_NAMES, ExperimentConfig
+from hullslam.config.frontend import FrontendConfig
+from hullslam.config.schema import RobotConfig, ScenarioConfig, SensorsConfig
+from hullslam.constraints import (
+    Constraint,
+    DepthPrior,
+    HullSurfacePrior,
+    ImuSegment,
+    Keyframe,
+    Odometry,
+    PosePrior,
+)
+from hullslam.evaluation.metrics import (
+    Metric,
+    ate,
+    error_build_up,
+    heading_error_build_up,
+    index_at_distance,
+    path_length,
+    timing_summary,
+    write_metrics,
+)
+from hullslam.evaluation.odometry import odometry_metrics
+from hullslam.frontend.imu import imu_segments
+from hullslam.frontend.registration import register
+from hullslam.frontend.sonar_odometry import SonarOdometryResult, run_sonar_odometry
+from hullslam.frontend.wheel_odometry import (
+    WheelModel,
+    dead_reckoning_odometry,
+    fuse_wheels,
+    select_keyframes,
+    wheel_odometry,
+)
+from hullslam.geometry import se3
+from hullslam.geometry.sonar import rotation_of_column_shift
+from hullslam.hull.surface import Hull
+from hullslam.io.csvio import write_rows
+from hullslam.io.recording import HullFile, Recording, SonarFile, open_recording
+from hullslam.io.run import RunWriter
+from hullslam.sim.scenario import simulate_recording
+from hullslam.trajectory import Trajectory, planar_quat, write_tum
+from hullslam.viz.odometry import plot_error, plot_psr, plot_trajectory, plot_velocity
+from hullslam.viz.run import plot_error_vs_distance, plot_plate_trajectory
+
+Progress = Callable[[Iterable, int, str], Iterable]
+
+REGISTRATION_COLUMNS = ["t", "tx", "ty", "dtheta", "psr", "accepted", "time_ms", "k1", "k2",
+                        "t1", "psr_rotation", "dx_m", "dy_m", "dyaw_rad", "reason"]
+
+
+def write_registrations(path: Path, r: SonarOdometryResult) -> None:
+    """registrations.csv: t (of the second frame), tx, ty (Cartesian fan px), dtheta (rad),
+    psr, accepted (0/1), time_ms, then the pair, the body motion and the rejection reason."""
+    rows = [[f"{r.t2[p]:.6f}", f"{r.tx_px[p]:.5f}", f"{r.ty_px[p]:.5f}",
+             f"{r.dtheta_rad[p]:.7f}", f"{r.psr[p]:.3f}", int(r.accepted[p]),
+             f"{r.time_ms[p]:.2f}", int(r.k1[p]), int(r.k2[p]), f"{r.t1[p]:.6f}",
+             f"{r.psr_rotation[p]:.3f}", f"{r.dx_m[p]:.6f}", f"{r.dy_m[p]:.6f}",
+             f"{r.dyaw_rad[p]:.7f}", r.reason[p]] for p in range(len(r.t2))]
+    write_rows(path, REGISTRATION_COLUMNS, rows)
+
+
+def register_images(path1: Path | str, path2: Path | str, *, polar: bool, preset: str,
+                    sonar_yaml: Path | str | None = None) -> dict[str, float]:
+    """``hullslam register``: one image pair; keys tx_px, ty_px, psr, fc, time_ms and, for
+    polar frames with a sonar.yaml, rotation_deg (counter-clockwise +)."""
+    images = []
+    for path in (path1, path2):
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise HullSlamError(f"{path}: not a readable image")
+        if image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        images.append(image)
+    if images[0].shape != images[1].shape:
+        raise HullSlamError(f"{path2}: shape {images[1].shape} differs from {path1}: "
+                            f"{images[0].shape}")
+    r = register(images[0], images[1], polar=polar, preset=preset)
+    out = {"tx_px": r.tx_px, "ty_px": r.ty_px, "psr": r.psr,
+           "fc": None if r.fc is None or not np.isfinite(r.fc) else r.fc, "time_ms": r.time_ms}
+    if polar and sonar_yaml is not None:
+        geometry = validate(SonarFile, read_yaml(sonar_yaml), str(sonar_yaml)).geometry()
+        if geometry.shape != images[0].shape:
+            raise HullSlamError(f"{sonar_yaml}: describes {geometry.shape} images, {path1} is "
+                                f"{images[0].shape}")
+        out["rotation_deg"] = float(np.rad2deg(rotation_of_column_shift(geometry, r.tx_px)))
+    return out
+
+
+def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
+                 progress: Progress = lambda it, total, label: it) -> str:
+    """``hullslam odometry``: sonar odometry over a recording folder into a run folder.
+
+    Returns a one-line summary.
+    """
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    rec = open_recording(recording)
+    cfg = config.sonar_odometry
+    with RunWriter(out) as run:
+        timings["open_recording"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        result = run_sonar_odometry(rec, cfg, progress)
+        timings["sonar_odometry"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run.path("config.yaml").write_text(dump_yaml(config))
+        write_tum(run.path("trajectory_est.tum"), result.trajectory)
+        if rec.groundtruth is not None:
+            write_tum(run.path("trajectory_gt.tum"), rec.groundtruth.at(result.trajectory.t))
+        write_registrations(run.path("registrations.csv"), result)
+        metrics = odometry_metrics(result, rec, cfg.psr_min)
+        write_metrics(run.path("metrics.json"), metrics)
+        plots = [plot_trajectory(result, rec, run.path("plots/trajectory.png")),
+                 plot_velocity(result, rec, run.path("plots/velocity.png")),
+                 plot_psr(result, cfg.psr_min, run.path("plots/psr.png")),
+                 plot_error(result, rec, run.path("plots/error.png"))]
+        write_report(run.path("report.md"), f"sonar odometry of {rec.path}", metrics,
+                     [p for p in plots if p is not None], rec.notes)
+        timings["evaluation"] = time.perf_counter() - t0
+        run.write_run_json(seed=None, timings_s=timings, recording=str(Path(recording).resolve()))
+        run.commit()
+    summary = (f"{len(result.accepted)} registrations, {np.mean(result.accepted) * 100:.1f} % "
+               f"accepted, {metrics['distance_est_m'].value:.2f} m")
+    if "ebu_final_pct" in metrics:
+        summary += f", error build-up {metrics['ebu_final_pct'].value:.2f} %"
+    return summary
+
+
+def write_report(path: Path, title: str, metrics: dict, plots: list[Path],
+                 notes: tuple[str, ...] = ()) -> None:
+    """report.md: the metrics table and the figures, linked relative to the run folder."""
+    lines = [f"# {title}", "", "| metric | value | unit |", "| --- | --- | --- |"]
+    for name, m in metrics.items():
+        value = m.value
+        text = "n/a" if value is None else (f"{value:.4g}" if isinstance(value, float)
+                                            else str(value))
+        lines.append(f"| {name} | {text} | {m.unit} |")
+    if notes:
+        lines += ["", *[f"- {n}" for n in notes]]
+    lines += [""] + [f"![{p.stem}](plots/{p.name})" for p in plots]
+    path.write_text("\n".join(lines) + "\n")
+
+
+# --- hullslam run ------------------------------------------------------------------------------
+# The constraint type each source produces (for check_supported).
+SOURCE_TYPES: dict[str, type] = {"sonar": Odometry, "wheels": Odometry, "imu": ImuSegment,
+                                 "depth": DepthPrior, "hull_surface": HullSurfacePrior}
+ODOMETRY_SOURCES = ("sonar", "wheels", "dead_reckoning")  # what odometry_only can chain
+# The known start pose (first ground-truth pose): 1 mm and 1 mrad, 1 sigma.
+START_SIGMAS = np.array([1e-3] * 3 + [1e-3] * 3)
+
+
+def backend_sources(config: BackendConfig) -> set[str]:
+    """The sources a back-end uses. The baselines accept every constraint type (so that
+    configurations validate) but use one odometry source by design: ``odometry_only`` its
+    ``source``, ``dead_reckoning`` none of the switches (it builds its own wheel + gyro
+    odometry from the raw streams). Others use what their ``supports`` lists."""
+    if isinstance(config, DeadReckoningConfig):
+        return set()
+    if isinstance(config, OdometryOnlyConfig):
+        return {config.source} & set(SOURCE_NAMES)
+    supports = BACKENDS[config.name].supports
+    return {name for name, kind in SOURCE_TYPES.items() if kind in supports}
+
+
+def requested_sources(config: ExperimentConfig) -> dict[str, bool | None]:
+    """Start-up check of the source switches against the back-end (before any data is read).
+
+    Returns each source as True (required), None (use when the data exist) or False (off).
+    Raises HullSlamError naming the switch when an enabled source would be dropped.
+    """
+    if isinstance(config.backend, OdometryOnlyConfig) and \
+            config.backend.source not in ODOMETRY_SOURCES:
+        raise HullSlamError(f"backend.source: '{config.backend.source}' is not an odometry "
+                            f"source; use one of {', '.join(ODOMETRY_SOURCES)}")
+    uses = backend_sources(config.backend)
+    out: dict[str, bool | None] = {}
+    for name in SOURCE_NAMES:
+        switch = getattr(config.sources, name)
+        if switch and name not in uses:
+            raise HullSlamError(
+                f"sources.{name}: the '{config.backend.name}' back-end does not use it (it uses "
+                f"{', '.join(sorted(uses)) or 'only its own odometry'}); set it false or leave "
+                f"it out, or choose another back-end")
+        out[name] = False if name not in uses else switch
+    if not config.frontend.sonar_odometry.enabled:
+        if out["sonar"]:
+            raise HullSlamError("sources.sonar: true contradicts "
+                                "frontend.sonar_odometry.enabled: false")
+        out["sonar"] = False
+    produced = {PosePrior} | {SOURCE_TYPES[n] for n, on in out.items() if on is not False}
+    check_supported(BACKENDS[config.backend.name], produced)
+    return out
+
+
+@dataclass(frozen=True)
+class DatasetContext:
+    """What the pipeline knows about the robot besides the recording.
+
+    From the scenario when simulated; a recording carries none of it, so the defaults of the
+    schema are used there (and a note says so).
+    """
+
+    robot: RobotConfig
+    sensors: SensorsConfig
+    depth_lever_b: np.ndarray  # (3,) m, the depth sensor in the body frame
+    seed: int | None
+    notes: tuple[str, ...]
+
+
+def plate_to_ship(hull_file: HullFile, hull: Hull, traj: Trajectory) -> np.ndarray:
+    """Ship-frame poses wTb (N, 4, 4) of plate-frame poses (z = height above the hull)."""
+    s, g = hull_file.plate_to_chart(traj.position[:, 0], traj.position[:, 1])
+    sRb, p = hull.pose(s, g, traj.yaw + np.deg2rad(hull_file.plate_origin.yaw_deg))
+    return se3.pose(sRb, p + traj.position[:, 2:3] * hull.normal(s, g))
+
+
+def ship_to_plate(hull_file: HullFile, hull: Hull, t: np.ndarray, wTb: np.ndarray
+                  ) -> Trajectory:
+    """Plate-frame poses of ship-frame poses: chart (s, g) of the body origin, z = its height
+    above the hull, yaw = the body x axis projected on the local hull frame (e_s, e_g)."""
+    s, g, height = hull.chart(wTb[:, :3, 3])
+    F = hull.frame(s, g)
+    x_b = wTb[:, :3, 0]
+    yaw_chart = np.arctan2(np.einsum("ni,ni->n", F[..., 1], x_b),
+                           np.einsum("ni,ni->n", F[..., 0], x_b))
+    a = np.deg2rad(hull_file.plate_origin.yaw_deg)
+    ds, dg = s - hull_file.plate_origin.s_m, g - hull_file.plate_origin.g_m
+    position = np.column_stack([np.cos(a) * ds + np.sin(a) * dg,
+                                -np.sin(a) * ds + np.cos(a) * dg, height])
+    return Trajectory(np.asarray(t, dtype=float), position, planar_quat(yaw_chart - a), "plate")
+
+
+def _open_dataset(config: ExperimentConfig, run: RunWriter, progress: Progress
+                  ) -> tuple[Recording, DatasetContext]:
+    """Open the recording, or simulate the scenario into RUN/recording/ first."""
+    ds = config.dataset
+    lever = config.sources.depth_lever_m
+    if ds.scenario is not None:
+        overrides = [] if config.seed is None else [f"seed={config.seed}"]
+        scenario = load_config(ScenarioConfig, ds.scenario, overrides)
+        simulate_recording(scenario, run.path("recording"), progress)
+        rec = open_recording(run.path("recording"))
+        d = scenario.sensors.depth
+        lever_b = np.array(lever if lever is not None else (d.lever_x_m, d.lever_y_m, d.lever_z_m))
+        return rec, DatasetContext(scenario.robot, scenario.sensors, lever_b, scenario.seed, ())
+    rec = open_recording(ds.recording)
+    notes = ["robot geometry and encoder noise are not in the recording: the schema defaults "
+             "are used for the wheel odometry"]
+    if lever is None:
+        notes.append("the depth sensor's lever arm is not in the recording: the body origin "
+                     "(0, 0, 0) is used (set sources.depth_lever_m)")
+    lever_b = np.array(lever if lever is not None else (0.0, 0.0, 0.0))
+    return rec, DatasetContext(RobotConfig(), SensorsConfig(), lever_b, None, tuple(notes))
+
+
+def _available(rec: Recording, requested: dict[str, bool | None], dead_reckoning: bool
+               ) -> tuple[dict[str, bool], list[str]]:
+    """The sources to use given what the recording holds: a required source whose data is
+    missing is an error naming the file; an automatic one is dropped with a note."""
+    missing = {"sonar": None,
+               "wheels": None if rec.wheels is not None else "wheels.csv",
+               "imu": None if rec.imu is not None else "imu.csv",
+               # Depth is -z in the ship frame: without the hull the world is the plate.
+               "depth": ("depth.csv" if rec.depth is None else
+                         "hull.yaml" if rec.hull is None else None),
+               "hull_surface": None if rec.hull is not None else "hull.yaml"}
+    use: dict[str, bool] = {}
+    notes: list[str] = []
+    for name, switch in requested.items():
+        gap = missing[name]
+        if switch is False:
+            use[name] = False
+        elif gap is None:
+            use[name] = True
+        elif switch:
+            raise HullSlamError(f"sources.{name}: {rec.path / gap} is missing")
+        else:
+            use[name] = False
+            notes.append(f"sources.{name}: off, the recording has no {gap}")
+    if dead_reckoning and (rec.wheels is None or rec.imu is None):
+        raise HullSlamError(f"{rec.path}: dead reckoning needs wheels.csv and imu.csv")
+    return use, notes
+
+
+def _keyframe_times(rec: Recording, sonar: SonarOdometryResult | None,
+                    policy: KeyframePolicy, model: WheelModel) -> np.ndarray:
+    """Keyframes at the sonar pair boundaries (t1[0], t2[0], t2[1], ...), so sonar odometry
+    p -> p + 1 is keyframe p -> p + 1; without sonar, chosen among the frame times by the
+    back-end's keyframe policy from the wheel rates."""
+    if sonar is not None:
+        return np.asarray(sonar.trajectory.t, dtype=float)
+    if rec.wheels is None:
+        raise HullSlamError(f"{rec.path}: without sonar odometry the keyframes are chosen "
+                            "from the wheel odometry, which needs wheels.csv")
+    return select_keyframes(fuse_wheels(rec.wheels, model), rec.frame_t, policy.min_interval_s,
+                            policy.max_interval_s, policy.distance_m,
+                            math.radians(policy.rotation_deg))
+
+
+def run_experiment(config: ExperimentConfig, out: Path | str,
+                   progress: Progress = lambda it, total, label: it,
+                   base_dir: Path | str = ".") -> str:
+    """``hullslam run``: dataset -> front-ends -> back-end -> evaluation -> a run folder.
+
+    base_dir: the experiment file's folder, against which relative dataset paths resolve.
+    Returns a one-line summary. Raises HullSlamError for what the user can fix, at start-up
+    where possible (an enabled source the back-end would drop, both or no datasets).
+    """
+    config = config.model_copy(update={"dataset": config.dataset.resolved(base_dir)})
+    requested = requested_sources(config)
+    bcfg = config.backend
+    own = ("dead_reckoning" if isinstance(bcfg, DeadReckoningConfig) or
+           (isinstance(bcfg, OdometryOnlyConfig) and bcfg.source == "dead_reckoning") else None)
+    timings: dict[str, float] = {}
+    with RunWriter(out) as run:
+        t0 = time.perf_counter()
+        rec, ctx = _open_dataset(config, run, progress)
+        timings["dataset"] = time.perf_counter() - t0
+        use, notes = _available(rec, requested, own is not None)
+        notes = [*rec.notes, *ctx.notes, *notes]
+        hull = rec.hull_model if rec.hull is not None else None
+        model = WheelModel.from_config(ctx.robot, ctx.sensors.wheels)
+
+        # Front-ends, each timed.
+        sonar = None
+        if use["sonar"]:
+            t0 = time.perf_counter()
+            sonar = run_sonar_odometry(rec, config.frontend.sonar_odometry, progress)
+            timings["frontend_sonar"] = time.perf_counter() - t0
+        kt = _keyframe_times(rec, sonar, bcfg.keyframes, model)
+        if len(kt) < 2:
+            raise HullSlamError(f"{rec.path}: {len(kt)} keyframe(s); a run needs at least two")
+        per_key: list[list[Constraint]] = [[] for _ in kt]
+        plate0 = (rec.groundtruth.at(kt[:1]) if rec.groundtruth is not None else
+                  Trajectory(kt[:1], np.zeros((1, 3)), planar_quat(np.zeros(1))))
+        wTb0 = (plate_to_ship(rec.hull, hull, plate0)[0] if hull is not None else
+                se3.from_quat(plate0.position, plate0.quat)[0])
+        per_key[0].append(PosePrior(0, wTb0, np.diag(START_SIGMAS ** 2)))
+        if sonar is not None:
+            for c in sonar.constraints:
+                per_key[c.key2].append(c)
+
+        def stage(name: str, make: Callable[[], list[Constraint]]) -> None:
+            t0 = time.perf_counter()
+            for c in make():
+                per_key[getattr(c, "key2", getattr(c, "key", 0))].append(c)
+            timings[f"frontend_{name}"] = time.perf_counter() - t0
+
+        if use["wheels"]:
+            stage("wheels", lambda: wheel_odometry(rec.wheels, kt, model))
+        if own is not None:
+            gyro = math.radians(ctx.sensors.imu.gyro_noise_deg_s_rthz)
+            stage("dead_reckoning", lambda: dead_reckoning_odometry(rec.wheels, rec.imu, kt,
+                                                                    model, gyro))
+        if use["imu"]:
+            stage("imu", lambda: imu_segments(rec.imu, kt))
+        if use["depth"]:
+            depth = np.interp(kt, rec.depth.t, rec.depth.depth)
+            sigma, lever = config.sources.depth_sigma_m, ctx.depth_lever_b
+            stage("depth", lambda: [DepthPrior(k, float(d), sigma, lever)
+                                    for k, d in enumerate(depth)])
+        if use["hull_surface"]:
+            s = config.sources
+            stage("hull_surface", lambda: [
+                HullSurfacePrior(k, s.hull_height_sigma_m, math.radians(s.hull_tilt_sigma_deg))
+                for k in range(len(kt))])
+        if isinstance(bcfg, Isam2Config) and use["imu"] and hull is None and bcfg.imu.gravity:
+            # Gravity is -z of the ship frame; without the hull the world is the plate frame.
+            bcfg = bcfg.model_copy(update={"imu": bcfg.imu.model_copy(update={"gravity": False})})
+            notes.append("no hull.yaml: the IMU gravity-direction factor is off (the world is "
+                         "the plate frame)")
+
+        # Back-end, in time order, each update timed.
+        t0 = time.perf_counter()
+        backend = make_backend(bcfg, hull=hull)
+        update_ms = np.empty(len(kt))
+        for k in progress(range(len(kt)), len(kt), "back-end"):
+            t1 = time.perf_counter()
+            backend.add(Keyframe(k, float(kt[k])), per_key[k])
+            update_ms[k] = 1e3 * (time.perf_counter() - t1)
+        est = backend.estimate()
+        timings["backend"] = time.perf_counter() - t0
+
+        # Evaluation in the plate frame.
+        t0 = time.perf_counter()
+        est_plate = (ship_to_plate(rec.hull, hull, est.t_s, est.wTb) if hull is not None else
+                     Trajectory(est.t_s, est.wTb[:, :3, 3], se3.quat_xyzw(est.wTb), "plate"))
+        gt_plate = rec.groundtruth.at(est.t_s) if rec.groundtruth is not None else None
+        gt_ship = (plate_to_ship(rec.hull, hull, gt_plate)
+                   if gt_plate is not None and hull is not None else None)
+        warnings = backend.warnings
+        metrics = experiment_metrics(est_plate, gt_plate, est.wTb, gt_ship, update_ms,
+                                     len(warnings), hull)
+        if sonar is not None:
+            metrics["sonar_accepted_pct"] = Metric(float(100.0 * np.mean(sonar.accepted)), "%")
+
+        run.path("config.yaml").write_text(dump_yaml(config))
+        write_tum(run.path("trajectory_est.tum"), est_plate)
+        if gt_plate is not None:
+            write_tum(run.path("trajectory_gt.tum"), gt_plate)
+        if sonar is not None:
+            write_registrations(run.path("registrations.csv"), sonar)
+        write_metrics(run.path("metrics.json"), metrics)
+        plots = [plot_plate_trajectory(est_plate, gt_plate, bcfg.name,
+                                       run.path("plots/trajectory.png"))]
+        if gt_plate is not None:
+            plots.append(plot_error_vs_distance(est_plate, gt_plate,
+                                                run.path("plots/error.png")))
+        used = [n for n, on in use.items() if on] + ([own] if own else [])
+        write_report(run.path("report.md"), f"{config.name}: {bcfg.name} on {rec.path.name}",
+                     metrics, plots, (f"sources: {', '.join(used)}", *notes))
+        timings["evaluation"] = time.perf_counter() - t0
+        recording = (Path(out).resolve() / "recording" if config.dataset.scenario is not None
+                     else config.dataset.recording)
+        run.write_run_json(seed=ctx.seed, timings_s=timings, recording=str(recording),
+                           sources=used, notes=list(notes),
+                           backend_warnings=[str(w) for w in warnings[:200]])
+        run.commit()
+    summary = f"{bcfg.name}, {len(kt)} keyframes, sources {'+'.join(used)}"
+    if "ate_rmse_m" in metrics:
+        summary += (f", ATE {metrics['ate_rmse_m'].value * 100:.1f} cm RMSE, error build-up "
+                    f"{metrics['ebu_final_pct'].value:.2f} %")
+    if warnings:
+        summary += f", {len(warnings)} back-end warnings"
+    return summary
+
+
+def experiment_metrics(est: Trajectory, gt: Trajectory | None, est_wTb: np.ndarray,
+                       gt_wTb: np.ndarray | None, update_ms: np.ndarray, n_warnings: int,
+                       hull: Hull | None) -> dict[str, Metric]:
+    """metrics.json of a run: plate-frame errors at the keyframes, depth and hull-height
+    errors in the ship frame when the hull is known, back-end timing and warnings."""
+    m: dict[str, Metric] = {"n_keyframes": Metric(len(est), ""),
+                            "distance_est_m": Metric(float(path_length(est.position)[-1]), "m")}
+    if gt is not None:
+        # Positions on the plate (x, y): z is the height above the hull, reported below.
+        e, g = est.position[:, :2], gt.position[:, :2]
+        rmse, worst = ate(e, g)
+        dist = float(path_length(g)[-1])
+        mid = index_at_distance(g, 0.5 * dist)
+        heading = np.rad2deg(np.angle(np.exp(1j * (est.yaw - gt.yaw))))
+        turned = abs(np.unwrap(gt.yaw)[-1] - gt.yaw[0]) >= np.deg2rad(5.0)
+        m |= {"distance_gt_m": Metric(dist, "m"),
+              "ate_rmse_m": Metric(rmse, "m"), "ate_max_m": Metric(worst, "m"),
+              "ebu_final_pct": Metric(error_build_up(e, g), "%"),
+              "ebu_midway_pct": Metric(error_build_up(e, g, mid) if mid else None, "%"),
+              "heading_error_final_deg": Metric(float(abs(heading[-1])), "deg"),
+              "heading_error_max_deg": Metric(float(np.max(np.abs(heading))), "deg"),
+              # A % of the true heading change: meaningless on a straight line (< 5 deg).
+              "heading_ebu_pct": Metric(heading_error_build_up(est.yaw, gt.yaw) if turned
+                                        else None, "%")}
+    if gt_wTb is not None:
+        depth_err = gt_wTb[:, 2, 3] - est_wTb[:, 2, 3]  # depth = -z
+        m |= {"depth_error_rms_m": Metric(float(np.sqrt(np.mean(depth_err ** 2))), "m"),
+              "depth_error_max_m": Metric(float(np.max(np.abs(depth_err))), "m")}
+    if hull is not None:
+        m["hull_height_max_m"] = Metric(float(np.max(np.abs(est.position[:, 2]))), "m")
+    m |= timing_summary(update_ms, "backend_update_ms")
+    m["backend_warnings"] = Metric(n_warnings, "")
+    return m

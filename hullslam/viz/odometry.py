@@ -1,0 +1,92 @@
+"""Figures of a sonar odometry run: trajectory, velocity (thesis Fig. 7-4), PSR (Fig. 7-6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hullslam.frontend.sonar_odometry import SonarOdometryResult  # noqa: E402
+from hullslam.io.recording import Recording  # noqa: E402
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_trajectory(result: SonarOdometryResult, rec: Recording, path: Path) -> Path:
+    """Estimated vs true trajectory on the plate (chart when the hull is known)."""
+    fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
+    est = result.trajectory.position
+    ax.plot(est[:, 0], est[:, 1], color="tab:orange", label="sonar odometry")
+    if rec.groundtruth is not None:
+        gt = rec.groundtruth.position
+        ax.plot(gt[:, 0], gt[:, 1], color="tab:blue", lw=1, label="ground truth")
+    rejected = np.flatnonzero(~result.accepted) + 1
+    if rejected.size:
+        ax.plot(est[rejected, 0], est[rejected, 1], "x", color="tab:red", ms=4,
+                label="rejected registration")
+    ax.plot(est[0, 0], est[0, 1], "o", color="tab:green", label="start")
+    ax.set_xlabel("plate x = s along the ship [m]")
+    ax.set_ylabel("plate y = g down the hull [m]")
+    ax.invert_yaxis()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=8)
+    ax.set_title("trajectory")
+    return _save(fig, path)
+
+
+def plot_velocity(result: SonarOdometryResult, rec: Recording, path: Path) -> Path:
+    """Speed from sonar, from the wheels (min of three, eq. 7-1) and the truth, over time."""
+    fig, ax = plt.subplots(figsize=(10, 4), layout="constrained")
+    t_mid = 0.5 * (result.t1 + result.t2)
+    ax.plot(t_mid, result.speed_mps, ".", ms=3, color="tab:orange", label="sonar")
+    if rec.wheels is not None:
+        w = rec.wheels
+        v = np.nanmin(np.column_stack([w.v_front, w.v_left, w.v_right]), axis=1)
+        ax.plot(w.t, v, lw=0.6, color="tab:gray", label="wheels, min of three")
+    if rec.groundtruth is not None:
+        gt = rec.groundtruth
+        speed = np.linalg.norm(np.diff(gt.position, axis=0), axis=1) / np.diff(gt.t)
+        ax.plot(0.5 * (gt.t[1:] + gt.t[:-1]), speed, lw=1, color="tab:blue", label="truth")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8)
+    ax.set_title("velocity: sonar vs wheels (thesis Fig. 7-4)")
+    return _save(fig, path)
+
+
+def plot_psr(result: SonarOdometryResult, psr_min: float, path: Path) -> Path:
+    """PSR of every registration with the acceptance threshold (thesis Fig. 7-6)."""
+    fig, ax = plt.subplots(figsize=(10, 3.5), layout="constrained")
+    ax.plot(result.t2, result.psr, ".", ms=3, color="tab:purple", label="PSR")
+    ax.axhline(psr_min, color="tab:red", lw=1, label=f"threshold {psr_min:g}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("PSR")
+    ax.legend(fontsize=8)
+    ax.set_title("peak-to-sidelobe ratio (thesis Fig. 7-6)")
+    return _save(fig, path)
+
+
+def plot_error(result: SonarOdometryResult, rec: Recording, path: Path) -> Path | None:
+    """Position error against distance travelled."""
+    if rec.groundtruth is None:
+        return None
+    est = result.trajectory
+    gt = rec.groundtruth.at(est.t)
+    err = np.linalg.norm(est.position - gt.position, axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gt.position, axis=0),
+                                                                 axis=1))])
+    fig, ax = plt.subplots(figsize=(8, 3.5), layout="constrained")
+    ax.plot(travelled, err, color="tab:orange")
+    ax.set_xlabel("distance travelled [m]")
+    ax.set_ylabel("position error [m]")
+    ax.set_title("error build-up")
+    return _save(fig, path)
