@@ -175,8 +175,10 @@ def polar_view(tex: np.ndarray, geom: SonarGeometry, x: float, y: float, yaw: fl
 
 @pytest.mark.parametrize("preset", ["default", "thesis"])
 def test_rotation_sign_and_value(preset):
+    # A turn about the sonar origin: the robot centre is put there (mount 0), since `default`
+    # measures rotation about the robot centre (test_turn_about_robot_centre covers that).
     geom = SonarGeometry(fov_deg=120.0, n_beams=256, n_range_bins=256, range_min_m=1.0,
-                         range_max_m=6.0)
+                         range_max_m=6.0, mount_x_m=0.0)
     spacing = np.deg2rad(120.0) / 255
     rng = np.random.default_rng(6)
     tex = texture(rng, (1400, 1400), sigma=4.0)
@@ -197,8 +199,7 @@ def test_sonar_translation_in_metres():
     rng = np.random.default_rng(7)
     tex = texture(rng, (1400, 1400), sigma=4.0)
     p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
-    # Forward only: a sideways move also shifts bearings, which the polar step takes for a
-    # rotation (thesis 6-4-2); that coupling is not compensated yet.
+    # Forward only (sideways and combined motion: test_combined_*).
     p2 = polar_view(tex, geom, 0.06, 0.0, 0.0, 0.01)  # forward 6 cm
     res = register_sonar(p1, p2, geom, width_px=512)
     assert res.x_m == pytest.approx(0.06, abs=0.003)
@@ -230,3 +231,84 @@ def test_covariance_calibration():
         e = np.array([r.tx_px - tx, r.ty_px - ty])
         z.append(e @ np.linalg.solve(r.cov, e) / 2.0)  # per-axis normalised variance
     assert 0.5 <= np.mean(z) <= 2.0
+
+
+def test_turn_about_robot_centre_is_a_column_shift():
+    # The sonar sits mount_x_m ahead of the robot's centre: a turn on the spot moves it
+    # sideways too. On the robot-centred polar grid (App. C-1-3) that is a pure column shift.
+    geom = SonarGeometry(fov_deg=120.0, n_beams=256, n_range_bins=256, range_min_m=1.0,
+                         range_max_m=6.0)
+    spacing = np.deg2rad(120.0) / 255
+    rng = np.random.default_rng(12)
+    tex = texture(rng, (1400, 1400), sigma=4.0)
+    dtheta = 3.0 * spacing
+    m = np.array([geom.mount_x_m, 0.0])
+    rot = np.array([[np.cos(dtheta), -np.sin(dtheta)], [np.sin(dtheta), np.cos(dtheta)]])
+    x, y = rot @ m - m  # sonar 2 in sonar 1
+    p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
+    p2 = polar_view(tex, geom, x, y, dtheta, 0.01)
+    res = register_sonar(p1, p2, geom, width_px=512, refine=False)
+    thesis = register_sonar(p1, p2, geom, "thesis", width_px=512)
+    assert res.dtheta_rad == pytest.approx(dtheta, abs=0.1 * spacing)
+    assert abs(res.rotation.ty_px) < 0.1  # no range shift on the grid
+    assert abs(thesis.dtheta_rad - dtheta) > 0.3 * spacing  # sonar-centred: biased
+    assert res.x_m == pytest.approx(x, abs=0.003) and res.y_m == pytest.approx(y, abs=0.003)
+
+
+def test_combined_rotation_lateral_forward_planar():
+    # A sideways move shifts bearings like a turn; the rigid refinement separates the two.
+    geom = SonarGeometry(fov_deg=120.0, n_beams=256, n_range_bins=256, range_min_m=1.0,
+                         range_max_m=6.0)
+    spacing = np.deg2rad(120.0) / 255
+    rng = np.random.default_rng(10)
+    tex = texture(rng, (1400, 1400), sigma=4.0)
+    dtheta, x, y = 2.0 * spacing, 0.03, 0.04  # sonar frame 2 in frame 1
+    p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
+    p2 = polar_view(tex, geom, x, y, dtheta, 0.01)
+    plain = register_sonar(p1, p2, geom, width_px=512, refine=False)
+    res = register_sonar(p1, p2, geom, width_px=512, refine=True)
+    assert res.refined
+    assert res.dtheta_rad == pytest.approx(dtheta, abs=0.1 * spacing)
+    assert abs(plain.dtheta_rad - dtheta) > 3 * abs(res.dtheta_rad - dtheta)
+    assert res.x_m == pytest.approx(x, abs=0.003) and res.y_m == pytest.approx(y, abs=0.003)
+
+
+def test_combined_motion_on_rendered_hull_frames():
+    from hullslam.config.schema import ScenarioConfig
+    from hullslam.hull.objects import build_objects
+    from hullslam.sim.appearance import Appearance
+    from hullslam.sim.sonar import SonarRenderer
+
+    cfg = ScenarioConfig()
+    hull = cfg.hull.build()
+    objs = build_objects(cfg.world, hull)
+    app = Appearance(cfg.world, hull, objs, rng=np.random.default_rng(0))
+    ren = SonarRenderer(cfg.sonar, hull, objs, app, rng=np.random.default_rng(1))
+    geom = cfg.sonar.geometry()
+    mount = np.array([geom.mount_x_m, geom.mount_y_m])
+    # Robot on the flat port side heading +s (+g is left): forward 4 cm, left 3 cm, 0.8 deg.
+    dx, dy, dtheta = 0.04, 0.03, np.deg2rad(0.8)
+    f1 = ren.render(100.0, 6.0, 0.0, 0.0, np.random.default_rng(2)).image
+    f2 = ren.render(100.0 + dx, 6.0 + dy, dtheta, 0.1, np.random.default_rng(3)).image
+    rot = np.array([[np.cos(dtheta), -np.sin(dtheta)], [np.sin(dtheta), np.cos(dtheta)]])
+    x_s, y_s = np.array([dx, dy]) + rot @ mount - mount  # sonar frame 2 in sonar frame 1
+    res = register_sonar(f1, f2, geom)
+    thesis = register_sonar(f1, f2, geom, "thesis")
+    # Measured: default 0.15 deg / 0.9 cm, thesis 0.8 deg / 3 cm (the default's remaining
+    # bias: see benchmarks/registration/README.md).
+    assert abs(res.dtheta_rad - dtheta) < np.deg2rad(0.4)
+    assert abs(res.dtheta_rad - dtheta) < abs(thesis.dtheta_rad - dtheta)
+    assert np.hypot(res.x_m - x_s, res.y_m - y_s) < 0.03
+
+
+@pytest.mark.parametrize("preset", ["default", "thesis"])
+def test_peak_ratio_flags_repetitive_scenes(preset):
+    rng = np.random.default_rng(11)
+    tex = texture(rng, (128, 256))
+    tile = np.tile(texture(rng, (32, 32), sigma=2.0, contrast=1.5), (4, 8))  # period 32 px
+    # With independent speckle only the tile's harmonics stay coherent: the surface repeats
+    # every 32 px (damped by the window's overlap), well above a random scene's sidelobes.
+    pairs = [(speckle(rng, x, 4.0), speckle(rng, np.roll(x, (2, 3), axis=(0, 1)), 4.0))
+             for x in (tex, tile)]
+    plain, periodic = (register(a, b, polar=True, preset=preset) for a, b in pairs)
+    assert 0.0 <= plain.peak_ratio < 0.5 * periodic.peak_ratio

@@ -11,10 +11,15 @@ Compared: skimage.registration.phase_cross_correlation (upsample 1, 10, 100),
 cv2.phaseCorrelate (with and without cv2.createHanningWindow), hullslam ``thesis`` and
 ``default``. One core.
 
+``--sonar``: rotation + translation (``register_sonar``) on frames of the real renderer
+(``hullslam.sim.sonar``, default scenario config: hull, world, sonar with speckle looks 1 and
+persistence 0.7), robot on the flat port side, random small motions (forward 0..6 cm,
+sideways +-4 cm, yaw +-1.2 deg) between two frames.
+
 Usage (from the repository root):
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 \
         /work/venv/bin/python benchmarks/registration/bench_registration.py [--pairs 40] \
-        [--native] [--calibrate]
+        [--native] [--calibrate] [--sonar]
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from skimage.registration import phase_cross_correlation  # noqa: E402
 
-from hullslam.frontend.registration import register  # noqa: E402
+from hullslam.frontend.registration import register, register_sonar  # noqa: E402
 from hullslam.geometry.sonar import SonarGeometry, cartesian_maps, polar_to_cartesian  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -202,24 +207,80 @@ def calibrate(geometry: SonarGeometry, width_px: int, n_pairs: int, seed: int) -
     return out
 
 
+def sonar_run(n_pairs: int, seed: int, poses: tuple[tuple[float, float], ...] = ((100.0, 6.0),
+              (150.0, 12.0))) -> list[str]:
+    """Markdown rows: register_sonar errors on rendered frame pairs per start pose and method."""
+    from hullslam.config.schema import ScenarioConfig
+    from hullslam.hull.objects import build_objects
+    from hullslam.sim.appearance import Appearance
+    from hullslam.sim.sonar import SonarRenderer
+
+    cfg = ScenarioConfig()
+    hull = cfg.hull.build()
+    objs = build_objects(cfg.world, hull)
+    app = Appearance(cfg.world, hull, objs, rng=np.random.default_rng(seed))
+    ren = SonarRenderer(cfg.sonar, hull, objs, app, rng=np.random.default_rng(seed + 1))
+    geom = cfg.sonar.geometry()
+    mount = np.array([geom.mount_x_m, geom.mount_y_m])
+    variants = {"thesis": dict(preset="thesis"), "default, no refine": dict(refine=False),
+                "default": dict()}
+    rows = []
+    rng = np.random.default_rng(seed)
+    for s0, g0 in poses:
+        pairs = []
+        for _ in range(n_pairs):
+            dx, dy = rng.uniform(0.0, 0.06), rng.uniform(-0.04, 0.04)
+            dth = np.deg2rad(rng.uniform(-1.2, 1.2))
+            f1 = ren.render(s0, g0, 0.0, 0.0, rng).image
+            f2 = ren.render(s0 + dx, g0 + dy, dth, 0.1, rng).image
+            rot = np.array([[np.cos(dth), -np.sin(dth)], [np.sin(dth), np.cos(dth)]])
+            truth = np.r_[np.array([dx, dy]) + rot @ mount - mount, dth]  # sonar 2 in sonar 1
+            pairs.append((f1, f2, truth))
+        for name, kw in variants.items():
+            e_th, e_t, z_th, z_t, times = [], [], [], [], []
+            for f1, f2, truth in pairs:
+                t0 = time.perf_counter()
+                r = register_sonar(f1, f2, geom, **kw)
+                times.append(time.perf_counter() - t0)
+                e = np.array([r.x_m, r.y_m, r.dtheta_rad]) - truth
+                e_th.append(abs(e[2]))
+                e_t.append(np.hypot(e[0], e[1]))
+                z_th.append(e[2] ** 2 / r.cov[2, 2])
+                z_t.append(float(e[:2] @ np.linalg.solve(r.cov[:2, :2], e[:2])) / 2.0)
+            rows.append(f"| s {s0:.0f}, g {g0:.0f} | {name} | {np.rad2deg(np.mean(e_th)):.3f} | "
+                        f"{np.rad2deg(np.max(e_th)):.3f} | {100 * np.mean(e_t):.2f} | "
+                        f"{100 * np.max(e_t):.2f} | {np.mean(z_th):.2g} | {np.mean(z_t):.2g} | "
+                        f"{1e3 * np.median(times):.1f} |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--native", action="store_true", help="also Cartesian 1024 x 2048")
     ap.add_argument("--calibrate", action="store_true", help="covariance calibration table")
+    ap.add_argument("--sonar", action="store_true", help="register_sonar on rendered frames")
+    ap.add_argument("--no-fans", action="store_true", help="skip the fan-pair tables")
     args = ap.parse_args()
     header = ["| fan (HxW) | case | method | mean err px | mean err px (ok) | failures > 1 px "
               "| median ms |", "|---|---|---|---|---|---|---|"]
     geom = SonarGeometry(fov_deg=130.0, n_beams=256, n_range_bins=512, range_max_m=10.0)
-    lines = header + run(geom, 1024, args.pairs, args.seed)
-    if args.native:
-        native = SonarGeometry(fov_deg=130.0, n_beams=768, n_range_bins=1666, range_max_m=10.0)
-        lines += run(native, 2048, max(args.pairs // 4, 5), args.seed)
-    print("\n".join(lines))
+    if not args.no_fans:
+        lines = header + run(geom, 1024, args.pairs, args.seed)
+        if args.native:
+            native = SonarGeometry(fov_deg=130.0, n_beams=768, n_range_bins=1666,
+                                   range_max_m=10.0)
+            lines += run(native, 2048, max(args.pairs // 4, 5), args.seed)
+        print("\n".join(lines))
     if args.calibrate:
         print("\n| case | preset | mean(e' inv(cov) e / 2) | pairs |\n|---|---|---|---|")
         print("\n".join(calibrate(geom, 1024, args.pairs, args.seed)))
+    if args.sonar:
+        print("\n| start pose | method | mean rot err deg | max rot err deg | mean trans err cm "
+              "| max trans err cm | mean z rot | mean z trans / 2 | median ms |\n"
+              "|---|---|---|---|---|---|---|---|---|")
+        print("\n".join(sonar_run(args.pairs, args.seed)))
 
 
 if __name__ == "__main__":

@@ -41,6 +41,28 @@ def ren_subpixel_peak(surface: np.ndarray) -> tuple[float, float, float]:
     return (r + d_row / (peak + abs(d_row)), c + d_col / (peak + abs(d_col)), peak)
 
 
+def secondary_peak_ratio(surface: np.ndarray, row: int, col: int, exclude_px: int) -> float:
+    """Highest value of a correlation surface outside the main lobe over the main peak.
+
+    The lobe is the (2 n + 1)^2 box about (row, col), wrapping around the edges like the
+    surface. A ratio near 1 means a second, almost equal candidate shift (an ambiguous pair,
+    e.g. a repetitive weld pattern); values are clipped at 0 below.
+
+    Args:
+        surface: (H, W) real correlation surface.
+        row, col: integer position of the main peak.
+        exclude_px: half-width n of the excluded box, px.
+    """
+    h, w = surface.shape
+    peak = float(surface[row, col])
+    if not peak > 0:
+        return float("nan")
+    rest = np.roll(surface, (h // 2 - row, w // 2 - col), axis=(0, 1))
+    n_r, n_c = min(exclude_px, h // 2), min(exclude_px, w // 2)
+    rest[h // 2 - n_r:h // 2 + n_r + 1, w // 2 - n_c:w // 2 + n_c + 1] = -np.inf
+    return max(float(rest.max()), 0.0) / peak
+
+
 def centred_frequency_radius(shape: tuple[int, int]) -> np.ndarray:
     """Normalised frequency radius r = sqrt(m^2 + n^2) (eq. 6-12) on the fftshift-ed grid.
 

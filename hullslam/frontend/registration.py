@@ -10,19 +10,24 @@ Two presets (``PRESETS``):
 - ``thesis``: Chapter 6 / Appendix C of the thesis, step for step with the Table 6-7 values:
   median filter, edge mask, normalised cross-power spectrum, Butterworth low pass whose cut-off
   comes from a flood fill on the phase-difference gradient, Ren et al. sub-pixel peak, PSR.
+  The rotation is the column shift of the sonar's own polar images (thesis Fig. 6-11).
 - ``default``: ours, measured in ``benchmarks/registration``: log intensity, fixed-pattern
-  removal on polar images (range profile and beam gain), a cosine taper shaped to the valid
-  data with the mean removed inside it (no fixed edge), one pyrDown level, a fixed Gaussian
-  spectral weight (the peak becomes a Gaussian of known width), a log-parabola sub-pixel peak
-  refined on the band-limited surface with a local matrix DFT, one realignment pass (image 2
-  moved back, residual measured) against the window's bias to zero, and a covariance from the
-  peak curvature scaled by 1/PSR^2 and a calibration factor.
+  removal on polar images (range profile and beam gain), one pyrDown level (all later steps
+  run on the decimated images), a cosine taper shaped to the valid data with the mean removed
+  inside it, a fixed Gaussian spectral weight, a coarse pass one level lower, then a pass
+  whose windows follow the content by the coarse shift (no bias towards zero, no image
+  resampled), a log-parabola sub-pixel peak refined on the band-limited surface with a local
+  matrix DFT, and a covariance from the peak curvature and the size-normalised PSR,
+  calibrated on simulated fans. Sonar rotation: polar images about the robot's centre of
+  rotation (thesis App. C-1-3, by a cached cv2.remap map: a turn on the spot is a pure column
+  shift), then rotation and translation refined jointly by a rigid ECC fit of the fans so
+  that sideways motion does not read as rotation.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
@@ -31,11 +36,13 @@ import scipy.fft as sfft
 
 from hullslam import HullSlamError
 from hullslam.frontend import phase_correlation as pc
-from hullslam.geometry.sonar import SonarGeometry, cartesian_maps
+from hullslam.geometry.sonar import SonarGeometry, cartesian_maps, plate_to_polar
 
 # Covariance given when the peak is not a proper maximum (flat or saddle): large, so that a
 # back-end trusts the measurement very little, but finite.
 _UNINFORMATIVE_VAR_PX2 = 1.0e4
+# Narrowest fan the rigid ECC refinement runs on, px (narrower ones lose accuracy).
+_ECC_MIN_WIDTH_PX = 512
 
 
 @dataclass(frozen=True)
@@ -48,6 +55,9 @@ class Registration:
     fc: float | None  # Butterworth cut-off used (cycles/px), None when no Butterworth filter
     cov: np.ndarray  # (2, 2) covariance of (tx_px, ty_px), px^2
     time_ms: float  # wall time of the registration
+    # Second-highest maximum of the correlation surface outside the main lobe over the main
+    # peak, in [0, 1] (NaN if not computed): near 1 means an ambiguous (repetitive) pair.
+    peak_ratio: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -66,10 +76,17 @@ class SonarRegistration:
     x_m: float
     y_m: float
     cov: np.ndarray  # (3, 3) covariance of (x_m, y_m, dtheta_rad), m^2 / m rad / rad^2
-    rotation: Registration  # polar registration (tx in beams, ty in range bins)
+    # Polar registration: tx in columns, ty in range rows of the polar grid used (thesis:
+    # the sonar's beams and bins; default: the grid about the robot's centre of rotation,
+    # same size as the sonar image, see ``robot_polar_grid``), last iteration.
+    rotation: Registration
     translation: Registration  # Cartesian fan registration, px of the fan image
     resolution_m: float  # metres per Cartesian fan pixel
     time_ms: float
+    # True when the rigid (rotation + translation) ECC refinement was used (``default``);
+    # rotation / translation then hold the phase-correlation start, translation's shift
+    # replaced by the refined one.
+    refined: bool = False
 
 
 @dataclass(frozen=True)
@@ -92,12 +109,14 @@ class DefaultParams:
     remove_fixed_pattern: bool  # subtract row and column means inside the mask
     taper_fraction: float  # cosine taper width as a fraction of the larger image side
     peak_sigma_px: float  # Gaussian spectral weight exp(-2 pi^2 s^2 f^2): peak std in px
-    coherence_box: int  # side (bins) of the box estimating the spectral coherence; 0 = off
+    coherence_box: int  # side (bins) of the box estimating the spectral coherence (in the
+    #                     realignment pass, where no phase ramp is left); 0 = off
     pyramid_levels: int  # cv2.pyrDown steps before the FFTs (the Gaussian weight leaves
     #                      nothing above 0.5 / 2^levels cycles/px when peak_sigma_px >= 2^levels)
     refine: bool  # refine the log-parabola peak on the band-limited surface (matrix DFT)
-    realign: bool  # move image 2 back by the estimate and measure the residual once more
-    cov_scale: float  # calibration: cov = cov_scale * inv(-Hessian(log c)) / PSR^2
+    realign: bool  # coarse pass first, then windows that follow the content (no bias)
+    cov_scale: float  # calibration of the covariance (see _peak_covariance)
+    cov_psr_power: float = 2.0  # of the size-normalised PSR; 3 fits speckle vs low contrast
 
 
 @dataclass(frozen=True)
@@ -110,6 +129,16 @@ class ThesisPreset:
 class DefaultPreset:
     cartesian: DefaultParams
     polar: DefaultParams
+    # register_sonar: refine the phase-correlation rotation and translation jointly by a
+    # rigid ECC fit of the fans (cv2.findTransformECC, MOTION_EUCLIDEAN): exact on planar
+    # textures, but on rendered weld-line frames (dataset 1, 12 pairs) it doubled the spread
+    # of the sideways motion (9.4 vs 3.9 mm) and of the rotation (0.081 vs 0.036 deg): off.
+    sonar_refine: bool = False
+    # register_sonar: fans and the robot-centred polar grid projected onto the flat hull plate
+    # (exact for the height and tilt, see geometry.sonar.cartesian_maps): a rigid motion of the
+    # robot on the plate is then a rigid motion of the fan. The thesis uses slant-range fans
+    # (the orthographic approximation) and corrects the forward speed by cos(tilt) (eq. B-1).
+    ground_plate: bool = True
 
 
 Preset = ThesisPreset | DefaultPreset
@@ -125,11 +154,11 @@ PRESETS: dict[str, Preset] = {
         cartesian=DefaultParams(log_intensity=True, log_offset=0.1, remove_fixed_pattern=False,
                                 taper_fraction=0.03, peak_sigma_px=3.0, coherence_box=0,
                                 pyramid_levels=1, refine=True, realign=True,
-                                cov_scale=1.0),
+                                cov_scale=0.26, cov_psr_power=3.0),
         polar=DefaultParams(log_intensity=True, log_offset=0.1, remove_fixed_pattern=True,
                             taper_fraction=0.03, peak_sigma_px=3.0, coherence_box=0,
                             pyramid_levels=1, refine=True, realign=True,
-                                cov_scale=1.0),
+                            cov_scale=0.26, cov_psr_power=3.0),
     ),
 }
 
@@ -174,35 +203,43 @@ def register(img1: np.ndarray, img2: np.ndarray, *, polar: bool, preset: str = "
         result = _register_thesis(a, b, p, polar=polar, mask=mask)
     else:
         p = params.polar if polar else params.cartesian
-        if mask is None:
-            if polar:
-                window = _rect_window(a.shape, _taper_px(a.shape, p))
-                valid = np.ones(a.shape, bool)
-            else:
-                valid = _fan_footprint(a) & _fan_footprint(b)
-                window = _mask_window(valid, _taper_px(a.shape, p))
+        if mask is None and polar:
+            valid = None
+        elif mask is None:
+            valid = _fan_footprint(a, b)
         else:
             valid = np.asarray(mask, dtype=bool)
-            window = _mask_window(valid, _taper_px(a.shape, p))
-        a = _prepare_default(a, valid, p)
-        b = _prepare_default(b, valid, p)
+        a = _decimate(_condition(a, valid, p), p.pyramid_levels)
+        b = _decimate(_condition(b, valid, p), p.pyramid_levels)
+        if valid is None:
+            window = _rect_window(a.shape, _taper_px(a.shape, p))
+        else:
+            window = _mask_window(valid, p)
         result = _correlate_default(a, b, window, p)
     return _with_time(result, t0)
 
 
 def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeometry,
-                   preset: str = "default", *, width_px: int = 1024) -> SonarRegistration:
+                   preset: str = "default", *, width_px: int = 1024,
+                   refine: bool | None = None) -> SonarRegistration:
     """Rotation and translation of the sonar between two polar frames (Fig. 6-11).
 
-    The rotation comes from the column (bearing) shift of the polar images; frame 2 is then
+    The rotation comes from the column (bearing) shift of polar images; frame 2 is then
     resampled onto frame 1's Cartesian fan rotated back by that angle about the sonar
-    origin, and the remaining translation comes from the two fans.
+    origin, and the remaining translation comes from the two fans. ``thesis`` does this once
+    on the sonar's polar images. ``default`` uses polar images about the robot's centre of
+    rotation (``geometry.mount_x_m``, ``mount_y_m`` behind the sonar), where a turn on the
+    spot is a pure column shift. A translation, sideways in particular, shifts bearings too
+    and reads partly as rotation (thesis 6-4-2); with ``refine`` a rigid ECC fit of the two
+    fans, started from the phase-correlation result, estimates both at once.
 
     Args:
         polar1, polar2: (n_range_bins, n_beams) polar images (contract layout), any dtype.
         geometry: the sonar geometry; non-uniform ``bearings_deg`` are interpolated.
         preset: a key of ``PRESETS``.
         width_px: width of the Cartesian fan used for the translation, px.
+        refine: ``default`` only: joint rigid ECC refinement (``_refine_rigid``); None
+            takes the preset's ``sonar_refine``.
 
     Returns:
         The SonarRegistration (sonar frame 2 in sonar frame 1).
@@ -217,41 +254,54 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
         raise HullSlamError(
             f"polar image has shape {a.shape}, the sonar geometry says {geometry.shape}"
         )
-    map_col, map_row, res = cartesian_maps(geometry, width_px)
-    inside = map_col >= 0
+    ground = isinstance(params, DefaultPreset) and params.ground_plate
+    map_col, map_row, res = cartesian_maps(geometry, width_px, ground)
 
     if isinstance(params, ThesisPreset):
         rot = _register_thesis(a, b, params.polar, polar=True, mask=None)
-    else:
-        # Log and fixed-pattern removal once, in the polar domain where the range profile and
-        # the beam gains are separable; both steps then use the cleaned images.
-        valid = np.ones(a.shape, bool)
-        a = _prepare_default(a, valid, params.polar)
-        b = _prepare_default(b, valid, params.polar)
-        rot = _correlate_default(a, b, _rect_window(a.shape, _taper_px(a.shape, params.polar)),
-                                 params.polar)
-
-    dtheta, dtheta_dtx = _rotation_from_column_shift(geometry, rot.tx_px)
-    # Frame 2 seen in frame 1's orientation: the fan pixel at bearing b samples frame 2 at
-    # bearing b - dtheta.
-    if geometry.bearings_deg is None:
-        col2 = np.where(inside, map_col + np.float32(rot.tx_px), np.float32(-1.0))
-    else:
-        col2 = np.where(inside, geometry.column_of_bearing(
-            _fan_bearings(geometry, width_px) - dtheta), -1.0)
-        col2 = np.nan_to_num(col2, nan=-1.0).astype(np.float32)
-
-    if isinstance(params, ThesisPreset):
+        dtheta, dtheta_dtx = _rotation_from_column_shift(geometry, rot.tx_px)
+        col2 = _rotated_fan_columns(geometry, width_px, dtheta)
         fan1 = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         fan2 = cv2.remap(b, col2, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         trans = _register_thesis(fan1, fan2, params.cartesian, polar=False, mask=None)
+        refined = False
     else:
-        fan1 = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        pp, pcart = params.polar, params.cartesian
+        # Log and fixed-pattern removal once, in the sonar's polar domain where the range
+        # profile and the beam gains are separable; every later step uses the cleaned images.
+        a, b = _condition(a, None, pp), _condition(b, None, pp)
+        grid = robot_polar_grid(geometry, pp.pyramid_levels, ground)
+        a_dec, b_dec = _decimate(a, pp.pyramid_levels), _decimate(b, pp.pyramid_levels)
+        rp1 = _decimated_robot_polar(a_dec, grid)
+        rot_window = _grid_window(geometry, pp, ground)
+        fan1_full = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_REPLICATE)
+        fan1 = _decimate(fan1_full, pcart.pyramid_levels)
+        fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
+                                 _taper_px(fan1.shape, pcart), ground)
+        rot = _correlate_default(rp1, _decimated_robot_polar(b_dec, grid), rot_window, pp)
+        dtheta = rot.tx_px * grid.spacing_rad
         # Replicating the edge beam fills the wedge rotated out of the field of view; the
         # window is zero at the fan edge, so the fill carries little weight and no hard edge.
-        fan2 = cv2.remap(b, col2, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        window = _fan_window(geometry, width_px, _taper_px(fan1.shape, params.cartesian))
-        trans = _correlate_default(fan1, fan2, window, params.cartesian)
+        fan2 = _decimate(cv2.remap(b, _rotated_fan_columns(geometry, width_px, dtheta, ground),
+                                   map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+                         pcart.pyramid_levels)
+        trans = _correlate_default(fan1, fan2, fan_window, pcart)
+        dtheta_dtx = grid.spacing_rad
+        refined = False
+        if params.sonar_refine if refine is None else refine:
+            # ECC has no sub-pixel peak model: keep its fans at least _ECC_MIN_WIDTH_PX wide.
+            levels = min(pcart.pyramid_levels,
+                         max(int(np.floor(np.log2(width_px / _ECC_MIN_WIDTH_PX))), 0))
+            plain2 = cv2.remap(b, map_col, map_row, cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
+            ecc = _refine_rigid(_decimate(fan1_full, levels), _decimate(plain2, levels),
+                                geometry, width_px, levels,
+                                (dtheta, trans.ty_px * res, trans.tx_px * res), ground)
+            if ecc is not None:
+                dtheta, x_ecc, y_ecc = ecc
+                trans = replace(trans, tx_px=y_ecc / res, ty_px=x_ecc / res)
+                refined = True
 
     # Content moving down (rows +) means the sonar moved forward (x +); content moving right
     # (columns +, towards -y) means it moved left (y +).
@@ -263,9 +313,168 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
     cov[2, 2] = rot.cov[0, 0] * dtheta_dtx**2
     return SonarRegistration(dtheta_rad=dtheta, x_m=x_m, y_m=y_m, cov=cov, rotation=rot,
                              translation=trans, resolution_m=res,
-                             time_ms=(time.perf_counter() - t0) * 1e3)
+                             time_ms=(time.perf_counter() - t0) * 1e3, refined=refined)
 
 
+@dataclass(frozen=True)
+class RobotPolarGrid:
+    """Polar grid about the robot's centre of rotation (thesis App. C-1-3), decimated.
+
+    Rows are uniform in range rho from the centre, columns uniform in bearing phi about it,
+    decreasing with the column like the sonar's (column c at phi_max - c * spacing). A turn
+    of the robot about its centre by dtheta moves content by dtheta / spacing columns.
+    """
+
+    map_col: np.ndarray  # (h, w) float32 sonar polar column (decimated px) per cell, -1 outside
+    map_row: np.ndarray  # (h, w) float32 sonar polar row (decimated px) per cell, -1 outside
+    valid: np.ndarray  # (h, w) bool, cell inside the sonar's fan
+    rho_m: np.ndarray  # (h,) range of every row from the robot centre, m
+    phi_rad: np.ndarray  # (w,) bearing of every column about the robot centre, rad
+    spacing_rad: float  # bearing step per column at full resolution (2^levels finer), rad
+
+
+@lru_cache(maxsize=8)
+def robot_polar_grid(geometry: SonarGeometry, levels: int, ground: bool = False
+                     ) -> RobotPolarGrid:
+    """The cached robot-centred polar grid of a sonar, after ``levels`` pyrDown steps.
+
+    The full-resolution grid has the sonar image's shape; it spans the range and bearing
+    interval the sonar's fan covers as seen from the robot centre (law of sines of App.
+    C-1-3, here by sampling the fan). The thesis interpolates scattered points (griddata,
+    16 s per frame); a cv2.remap with this map takes about a millisecond.
+    """
+    n_r, n_b = geometry.shape
+    mount = np.array([geometry.mount_x_m, geometry.mount_y_m])
+    r = np.linspace(geometry.range_min_m, geometry.range_max_m, 64)[:, None]
+    beta = np.linspace(geometry.bearings_rad[0], geometry.bearings_rad[-1], 64)
+    x = mount[0] + r * np.cos(beta)[None, :]
+    y = mount[1] + r * np.sin(beta)[None, :]
+    rho, phi = np.hypot(x, y), np.arctan2(y, x)
+    h, w = n_r, n_b
+    for _ in range(levels):
+        h, w = (h + 1) // 2, (w + 1) // 2
+    rho_m = np.linspace(rho.min(), rho.max(), h)
+    phi_rad = np.linspace(phi.max(), phi.min(), w)
+    spacing = float(phi_rad[0] - phi_rad[-1]) / ((w - 1) * 2**levels)
+    map_col, map_row = _robot_polar_maps(geometry, levels, rho_m, phi_rad, ground)
+    valid = map_col >= 0
+    return RobotPolarGrid(map_col=map_col, map_row=map_row, valid=valid, rho_m=rho_m,
+                          phi_rad=phi_rad, spacing_rad=spacing)
+
+
+def _robot_polar_maps(geometry: SonarGeometry, levels: int, rho_m: np.ndarray,
+                      phi_rad: np.ndarray, ground: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """cv2.remap maps of a robot-centred (rho_m, phi_rad) grid into a decimated polar image.
+
+    Cell (rho, phi) samples the point rho (cos phi, sin phi) of the robot frame (x forward,
+    y left, m), i.e. that point minus the mount in the sonar frame; -1 outside the fan.
+    """
+    x = rho_m[:, None] * np.cos(phi_rad)[None, :] - geometry.mount_x_m
+    y = rho_m[:, None] * np.sin(phi_rad)[None, :] - geometry.mount_y_m
+    scale = 2.0**levels
+    if ground:  # (x, y) on the plate from the sonar's foot
+        col, row = plate_to_polar(geometry, x, y)
+        col, row = col / scale, row / scale
+    else:
+        col = geometry.column_of_bearing(np.arctan2(y, x)) / scale
+        row = geometry.row_of_range(np.hypot(x, y)) / scale
+    outside = np.isnan(col) | np.isnan(row)
+    col[outside] = -1.0
+    row[outside] = -1.0
+    return col.astype(np.float32), row.astype(np.float32)
+
+
+def _decimated_robot_polar(polar_dec: np.ndarray, grid: RobotPolarGrid) -> np.ndarray:
+    """A decimated sonar polar image resampled onto the robot-centred grid, 0 outside."""
+    return cv2.remap(polar_dec, grid.map_col, grid.map_row, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_CONSTANT)
+
+
+def _fan_pixel_to_sonar(geometry: SonarGeometry, width_px: int, levels: int,
+                        ground: bool = False) -> np.ndarray:
+    """3 x 3 homogeneous map from working-level fan pixels (col, row) to sonar (x, y), m."""
+    map_col, _, res = cartesian_maps(geometry, width_px, ground)
+    s = 2.0**levels  # working pixel (i, j) sits at full-resolution pixel (s i, s j)
+    half_width = 0.5 * width_px * res
+    return np.array([[0.0, -s * res, (map_col.shape[0] - 0.5) * res],
+                     [-s * res, 0.0, half_width - 0.5 * res],
+                     [0.0, 0.0, 1.0]])
+
+
+def _refine_rigid(fan1: np.ndarray, fan2: np.ndarray, geometry: SonarGeometry, width_px: int,
+                  levels: int, start: tuple[float, float, float], ground: bool = False
+                  ) -> tuple[float, float, float] | None:
+    """Joint rotation + translation (dtheta_rad, x_m, y_m) of the sonar by a rigid ECC fit.
+
+    Each phase correlation measures one average: the polar column shift mixes rotation with
+    sideways motion (bearings of near points move more), the fan shift mixes sideways motion
+    with rotation (far points move more). Alternating the two converges slowly because the
+    two are nearly alike for a fan seen from its apex; ``cv2.findTransformECC`` with
+    MOTION_EUCLIDEAN fits all three at once. None when ECC fails or runs far from the start
+    (more than 2 degrees or 10 working px away), which then stands.
+
+    Args:
+        fan1, fan2: (h, w) float32 working-level fans of frames 1 and 2 (not rotated).
+        geometry, width_px, levels: how the fans were made.
+        start: (dtheta_rad, x_m, y_m) from phase correlation.
+    """
+    m = _fan_pixel_to_sonar(geometry, width_px, levels, ground)
+    m_inv = np.linalg.inv(m)
+
+    def sonar2_of_sonar1(dtheta: float, x: float, y: float) -> np.ndarray:
+        c, s = np.cos(dtheta), np.sin(dtheta)
+        r_t = np.array([[c, s], [-s, c]])  # R^T: p2 = R^T (p1 - t)
+        t = np.eye(3)
+        t[:2, :2] = r_t
+        t[:2, 2] = -r_t @ np.array([x, y])
+        return t
+
+    # ECC's warp maps template (frame 1) pixels to input (frame 2) pixels.
+    warp0 = (m_inv @ sonar2_of_sonar1(*start) @ m)[:2].astype(np.float32)
+    mask = _decimated_fan_mask(geometry, width_px, levels, ground)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-5)
+    try:
+        _, warp = cv2.findTransformECC(fan1, fan2, warp0, cv2.MOTION_EUCLIDEAN, criteria,
+                                       mask, 5)
+    except cv2.error:
+        return None
+    t = m @ np.vstack([warp.astype(np.float64), [0.0, 0.0, 1.0]]) @ m_inv
+    rot = t[:2, :2].T
+    dtheta = float(np.arctan2(rot[1, 0], rot[0, 0]))
+    x, y = -rot @ t[:2, 2]
+    moved_px = np.hypot(*(warp[:, 2] - warp0[:, 2]))
+    if not (np.isfinite(dtheta) and abs(dtheta - start[0]) < np.deg2rad(2.0) and moved_px < 10):
+        return None
+    return dtheta, float(x), float(y)
+
+
+@lru_cache(maxsize=16)
+def _decimated_fan_mask(geometry: SonarGeometry, width_px: int, levels: int,
+                        ground: bool = False) -> np.ndarray:
+    """uint8 mask of the working-level fan (cv2 mask layout)."""
+    map_col, _, _ = cartesian_maps(geometry, width_px, ground)
+    return _decimate_mask(map_col >= 0, levels).astype(np.uint8)
+
+
+def _rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
+                         ground: bool = False) -> np.ndarray:
+    """Polar column map of frame 2 seen in frame 1's orientation (rotated back by dtheta
+    about the sonar origin): the fan pixel at bearing b samples frame 2 at bearing b - dtheta.
+
+    On the ground-plate fan the rotation is about the sonar's foot on the plate; the tilted
+    sonar's bearing then turns by dtheta * d(bearing)/d(azimuth) (first order in dtheta).
+    """
+    map_col, _, _ = cartesian_maps(geometry, width_px, ground)
+    inside = map_col >= 0
+    turn = dtheta * _bearing_per_azimuth(geometry, width_px) if ground else dtheta
+    if geometry.bearings_deg is None:
+        spacing = np.deg2rad(geometry.fov_deg) / (geometry.n_beams - 1)
+        return np.where(inside, map_col + (turn / spacing).astype(np.float32) if ground
+                        else map_col + np.float32(turn / spacing), np.float32(-1.0))
+    col2 = np.where(inside, geometry.column_of_bearing(
+        _fan_bearings(geometry, width_px, ground) - turn), -1.0)
+    return np.nan_to_num(col2, nan=-1.0).astype(np.float32)
 # --------------------------------------------------------------------------------------------
 # thesis pipeline
 
@@ -300,91 +509,173 @@ def _register_thesis(a: np.ndarray, b: np.ndarray, p: ThesisParams, *, polar: bo
     ri, ci = int(round(row)), int(round(col))
     _, _, hess = pc.gaussian_subpixel_peak(surface, ri % h, ci % w)
     cov = _peak_covariance(hess, psr, p.cov_scale)
-    return Registration(tx_px=float(tx), ty_px=float(ty), psr=psr, fc=fc, cov=cov, time_ms=0.0)
+    # Main lobe: the Butterworth's point spread, about 1 / fc wide.
+    ratio = pc.secondary_peak_ratio(surface, ri % h, ci % w, max(2, int(np.ceil(1.0 / fc))))
+    return Registration(tx_px=float(tx), ty_px=float(ty), psr=psr, fc=fc, cov=cov, time_ms=0.0,
+                        peak_ratio=ratio)
 
 
 # --------------------------------------------------------------------------------------------
 # default pipeline
 
 
-def _prepare_default(img: np.ndarray, valid: np.ndarray, p: DefaultParams) -> np.ndarray:
-    """Log intensity and (polar) fixed-pattern removal; float32, same shape."""
+def _condition(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams) -> np.ndarray:
+    """Log intensity and (polar) fixed-pattern removal at full resolution; float32.
+
+    ``valid`` (bool, image shape) marks the data area; None means the whole image.
+    """
     x = img
     if p.log_intensity:
-        level = float(np.mean(x[valid])) if valid.any() else 0.0
+        # The offset needs the mean level only roughly: every 4th pixel and row is plenty.
+        sub = x[::4, ::4]
+        level = float(sub.mean() if valid is None else sub[valid[::4, ::4]].mean())
         offset = max(p.log_offset * level, 1e-6)
-        x = np.log(np.maximum(x, 0.0) + np.float32(offset))
+        x = cv2.log(cv2.max(x, 0.0) + np.float32(offset))
     if p.remove_fixed_pattern:
         # Near-range glare and beam-pattern stripes do not move with the scene: remove the
         # row means (range profile) and column means (beam gains) inside the data area.
-        w = valid.astype(np.float32)
-        x = x * w
-        x = x - (x.sum(axis=1) / np.maximum(w.sum(axis=1), 1.0))[:, None] * w
-        x = x - (x.sum(axis=0) / np.maximum(w.sum(axis=0), 1.0))[None, :] * w
+        if valid is None:
+            x = x - x.mean(axis=1, keepdims=True)
+            x = x - x.mean(axis=0, keepdims=True)
+        else:
+            w = valid.astype(np.float32)
+            x = x * w
+            x = x - (x.sum(axis=1) / np.maximum(w.sum(axis=1), 1.0))[:, None] * w
+            x = x - (x.sum(axis=0) / np.maximum(w.sum(axis=0), 1.0))[None, :] * w
     return np.ascontiguousarray(x, dtype=np.float32)
 
 
-def _correlate_default(a: np.ndarray, b: np.ndarray, window: np.ndarray,
-                       p: DefaultParams) -> Registration:
-    """Windowed, Gaussian-weighted phase correlation with sub-pixel peak and covariance.
-
-    A fixed window biases the peak towards zero by a few per cent of the shift, so image 2 is
-    moved back by the first estimate (cubic interpolation) and the small residual measured
-    again; image 1's spectrum is reused.
-    """
-    scale = 2**p.pyramid_levels
-    fa, shape = _windowed_spectrum(a, window, p.pyramid_levels)
-    fb, _ = _windowed_spectrum(b, window, p.pyramid_levels)
-    tx, ty, psr, hess = _peak(fa, fb, shape, p)
-    tx, ty = tx * scale, ty * scale
-    if p.realign:
-        back = np.array([[1.0, 0.0, tx], [0.0, 1.0, ty]])  # b'(r, c) = b(r + ty, c + tx)
-        b2 = cv2.warpAffine(b, back, b.shape[::-1], flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
-                            borderMode=cv2.BORDER_REPLICATE)
-        fb, _ = _windowed_spectrum(b2, window, p.pyramid_levels)
-        rx, ry, psr, hess = _peak(fa, fb, shape, p)
-        tx, ty = tx + rx * scale, ty + ry * scale
-    cov = _peak_covariance(hess, psr, p.cov_scale) * scale**2
-    return Registration(tx_px=float(tx), ty_px=float(ty), psr=psr, fc=None, cov=cov,
-                        time_ms=0.0)
-
-
-def _windowed_spectrum(x: np.ndarray, window: np.ndarray, levels: int
-                       ) -> tuple[np.ndarray, tuple[int, int]]:
-    """rfft2 of (x - weighted mean) * window after ``levels`` pyrDown steps; padded shape."""
-    mean = float((x * window).sum()) / float(window.sum())
-    x = (x - np.float32(mean)) * window
-    # Everything above the Gaussian weight's band is discarded anyway: decimating first makes
-    # the FFTs 4x cheaper per level. Only phases matter, so the pyramid's gain does not.
+def _decimate(x: np.ndarray, levels: int) -> np.ndarray:
+    """``levels`` cv2.pyrDown steps: working pixel (i, j) sits at full-res (2^l i, 2^l j)."""
     for _ in range(levels):
         x = cv2.pyrDown(x)
-    shape = (sfft.next_fast_len(x.shape[0]), sfft.next_fast_len(x.shape[1], real=True))
-    return sfft.rfft2(x, s=shape, workers=1), shape
+    return x
 
 
-def _peak(fa: np.ndarray, fb: np.ndarray, shape: tuple[int, int], p: DefaultParams
-          ) -> tuple[float, float, float, np.ndarray]:
-    """(tx, ty, psr, Hessian of log c) of the weighted phase-only correlation, in the
-    (decimated) pixels of the spectra."""
+def _decimate_mask(valid: np.ndarray, levels: int) -> np.ndarray:
+    """A data mask at the working level: pixels whose pyrDown support is all valid."""
+    m = valid.astype(np.float32)
+    for _ in range(levels):
+        m = cv2.pyrDown(m)
+    return m > 0.999
+
+
+def _correlate_default(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams
+                       ) -> Registration:
+    """Windowed, weighted phase correlation of decimated images, in full-resolution px.
+
+    A window fixed in the image weights content near its edge differently in the two frames
+    and biases the peak towards zero by a few per cent of the shift. So a first, coarse pass
+    (one more pyrDown level, 4x cheaper FFTs; the Gaussian weight keeps nearly the same
+    band) finds the shift t, and in the second pass the windows follow the content: image 1
+    is weighted by w(x) w(x + t), image 2 by w(x) w(x - t), so every scene point carries the
+    same weight in both, both windows still vanish outside the data area, and no image is
+    resampled (w^2 is the same window at t = 0). The second pass takes t's phase ramp out of
+    the cross spectrum, so its peak sits at the small residual, which is refined.
+
+    Args:
+        a, b: (h, w) float32 images after ``p.pyramid_levels`` pyrDown steps.
+        window: (h, w) float32 taper window at the same level.
+        p: parameters.
+    """
     scale = 2**p.pyramid_levels
+    tx = ty = 0.0
+    if p.realign:
+        a2, b2, w2 = cv2.pyrDown(a), cv2.pyrDown(b), cv2.pyrDown(window)
+        w2 = cv2.multiply(w2, w2)
+        shape2 = _fast_shape(a2.shape)
+        coarse = replace(p, pyramid_levels=p.pyramid_levels + 1)
+        pk = _coarse_peak(_windowed_spectrum(a2, w2, shape2), _windowed_spectrum(b2, w2, shape2),
+                          shape2, coarse, 0, (0.0, 0.0))
+        tx, ty = 2.0 * pk.tx, 2.0 * pk.ty
+        w_a = cv2.multiply(window, _shift_window(window, -tx, -ty))
+        w_b = cv2.multiply(window, _shift_window(window, tx, ty))
+    else:
+        w_a = w_b = cv2.multiply(window, window)
+    shape = _fast_shape(a.shape)
+    fa, fb = _windowed_spectrum(a, w_a, shape), _windowed_spectrum(b, w_b, shape)
+    pk = _coarse_peak(fa, fb, shape, p, p.coherence_box, (tx, ty))
+    rx, ry, psr, ratio = _finish_peak(pk, shape, p)
+    tx, ty, hess = tx + rx, ty + ry, pk.hessian
+    cov = _peak_covariance(hess, psr, p.cov_scale, p.cov_psr_power,
+                           float(window.sum())) * scale**2
+    return Registration(tx_px=float(tx * scale), ty_px=float(ty * scale), psr=psr, fc=None,
+                        cov=cov, time_ms=0.0, peak_ratio=ratio)
+
+
+def _fast_shape(shape: tuple[int, ...]) -> tuple[int, int]:
+    return (sfft.next_fast_len(shape[0], real=True), sfft.next_fast_len(shape[1], real=True))
+
+
+def _shift_window(w: np.ndarray, tx: float, ty: float) -> np.ndarray:
+    """w'(r, c) = w(r - ty, c - tx), linear (the window is smooth), 0 outside."""
+    fwd = np.array([[1.0, 0.0, tx], [0.0, 1.0, ty]])
+    return cv2.warpAffine(w, fwd, w.shape[::-1], flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT)
+
+
+def _windowed_spectrum(x: np.ndarray, window: np.ndarray, shape: tuple[int, int]
+                       ) -> np.ndarray:
+    """rfft2 (float32) of (x - weighted mean) * window, zero-padded to ``shape``."""
+    mean = float(cv2.sumElems(cv2.multiply(x, window))[0]) / float(window.sum())
+    return sfft.rfft2(cv2.multiply(cv2.subtract(x, mean), window), s=shape, workers=1)
+
+
+@dataclass(frozen=True)
+class _Peak:
+    """Integer and log-parabola maximum of one weighted correlation (working px)."""
+
+    cross: np.ndarray  # (H, W // 2 + 1) weighted cross spectrum (the surface's rfft2)
+    surface: np.ndarray  # (H, W) correlation surface
+    row: int  # integer maximum
+    col: int
+    tx: float  # log-parabola residual shift, wrapped to [-W/2, W/2)
+    ty: float
+    hessian: np.ndarray  # (2, 2) Hessian of log c at the maximum, (x, y) order
+
+
+def _coarse_peak(fa: np.ndarray, fb: np.ndarray, shape: tuple[int, int], p: DefaultParams,
+                 box: int, known: tuple[float, float]) -> _Peak:
+    """Weighted correlation of two spectra with the ``known`` shift (tx, ty) taken out first,
+    so that its peak sits at the residual."""
     cross = fb * np.conj(fa)  # peak at +content motion
+    if known != (0.0, 0.0):
+        cross *= _phase_ramp(shape, -known[0], -known[1])
     # Phase only (eq. 6-3) times the fixed Gaussian weight, folded into one real array.
-    weight = _gaussian_weight(shape, p.peak_sigma_px / scale) / (np.abs(cross) + np.float32(1e-20))
-    if p.coherence_box > 1:
-        weight *= _coherence_weight(fa, fb, cross, p.coherence_box)
+    weight = _gaussian_weight(shape, p.peak_sigma_px / 2**p.pyramid_levels) / (
+        np.abs(cross) + np.float32(1e-20))
+    if box > 1:
+        weight *= _coherence_weight(fa, fb, cross, box)
     cross *= weight
     surface = sfft.irfft2(cross, s=shape, workers=1)
-    h, w = shape
     r0, c0 = np.unravel_index(int(np.argmax(surface)), shape)
-    peak = float(surface[r0, c0])
     d_row, d_col, hess = pc.gaussian_subpixel_peak(surface, r0, c0)
-    row, col = r0 + d_row, c0 + d_col
+    h, w = shape
+    return _Peak(cross=cross, surface=surface, row=int(r0), col=int(c0),
+                 tx=(c0 + d_col + w / 2) % w - w / 2, ty=(r0 + d_row + h / 2) % h - h / 2,
+                 hessian=hess)
+
+
+def _finish_peak(pk: _Peak, shape: tuple[int, int], p: DefaultParams
+                 ) -> tuple[float, float, float, float]:
+    """(tx, ty, psr, peak ratio) of the final pass: the peak refined on the band-limited
+    surface, PSR (eq. 6-17) and the second peak outside 3 sigma of the Gaussian lobe."""
+    tx, ty = pk.tx, pk.ty
     if p.refine:
-        row, col = _refine_peak(cross, shape, row, col)
-    psr = pc.peak_to_sidelobe_ratio(surface, peak)
-    ty = (row + h / 2) % h - h / 2  # wrap to [-H/2, H/2)
-    tx = (col + w / 2) % w - w / 2
-    return float(tx), float(ty), psr, hess
+        ty, tx = _refine_peak(pk.cross, shape, ty, tx)
+    peak = float(pk.surface[pk.row, pk.col])
+    psr = pc.peak_to_sidelobe_ratio(pk.surface, peak)
+    lobe = int(np.ceil(3 * max(p.peak_sigma_px / 2**p.pyramid_levels, 1.0)))
+    ratio = pc.secondary_peak_ratio(pk.surface, pk.row, pk.col, lobe)
+    return float(tx), float(ty), psr, ratio
+
+
+def _phase_ramp(shape: tuple[int, int], tx: float, ty: float) -> np.ndarray:
+    """exp(-2 pi i (fx tx + fy ty)) on the rfft2 grid: multiplying a spectrum by it moves
+    the signal by (tx, ty) px."""
+    ey = np.exp(-2j * np.pi * ty * np.fft.fftfreq(shape[0])).astype(np.complex64)
+    ex = np.exp(-2j * np.pi * tx * np.fft.rfftfreq(shape[1])).astype(np.complex64)
+    return ey[:, None] * ex[None, :]
 
 
 def _coherence_weight(fa: np.ndarray, fb: np.ndarray, cross: np.ndarray, box: int
@@ -433,14 +724,22 @@ def _parabola_vertex(patch: np.ndarray) -> tuple[float, float]:
     return float(np.clip(d_row, -1.0, 1.0)), float(np.clip(d_col, -1.0, 1.0))
 
 
-def _peak_covariance(hessian: np.ndarray, psr: float, scale: float) -> np.ndarray:
-    """scale * inv(-H) / PSR^2 in (x, y) order, px^2; a peak's location error grows with its
-    width (inverse curvature of log c) and falls with its height above the noise (PSR)."""
+def _peak_covariance(hessian: np.ndarray, psr: float, scale: float, power: float = 2.0,
+                     n_px: float = 1.0) -> np.ndarray:
+    """scale * inv(-H) / PSR^2 * (sqrt(n_px) / PSR)^(power - 2) in (x, y) order, px^2.
+
+    A peak's location error grows with its width (inverse curvature of log c) and falls with
+    its height above the noise (PSR). PSR^2 grows with the number of pixels n_px for a given
+    image quality, and so does the information; sqrt(n_px) / PSR measures the quality alone.
+    The thesis pipeline uses power 2 (1 / PSR^2); ``default`` uses 3, fitted on simulated
+    fan pairs (the error variance grows 16x from the speckle to the low-contrast case while
+    1 / PSR^2 grows 5x).
+    """
     info = -hessian
     if not (np.all(np.isfinite(info)) and np.linalg.det(info) > 0 and info[0, 0] > 0
             and np.isfinite(psr) and psr > 0):
         return np.eye(2) * _UNINFORMATIVE_VAR_PX2
-    cov = scale * np.linalg.inv(info) / psr**2
+    cov = scale * np.linalg.inv(info) / psr**2 * (np.sqrt(n_px) / psr) ** (power - 2.0)
     return 0.5 * (cov + cov.T)
 
 
@@ -459,29 +758,41 @@ def _as_pair(img1: np.ndarray, img2: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def _with_time(r: Registration, t0: float) -> Registration:
-    return Registration(tx_px=r.tx_px, ty_px=r.ty_px, psr=r.psr, fc=r.fc, cov=r.cov,
-                        time_ms=(time.perf_counter() - t0) * 1e3)
+    return replace(r, time_ms=(time.perf_counter() - t0) * 1e3)
 
 
 def _taper_px(shape: tuple[int, ...], p: DefaultParams) -> float:
-    return max(p.taper_fraction * max(shape), 2.0)
+    """Taper width at the working level; at least 8 px, below which the linearly shifted
+    windows of ``_correlate_default`` are no longer accurate (bias of a few 0.01 px)."""
+    return max(p.taper_fraction * max(shape), 8.0)
 
 
-def _fan_footprint(img: np.ndarray) -> np.ndarray:
-    """Pixels > 0, closed with a 5 x 5 kernel so that dark speckle inside the fan is not a hole."""
-    fp = (img > 0).astype(np.uint8)
+def _fan_footprint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pixels > 0 in both images, closed with a 5 x 5 kernel so that dark speckle inside the
+    fan is not a hole."""
+    fp = cv2.bitwise_and((a > 0).view(np.uint8), (b > 0).view(np.uint8))
     return cv2.morphologyEx(fp, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)).astype(bool)
 
 
-def _mask_window(valid: np.ndarray, taper_px: float) -> np.ndarray:
-    """Taper window of a mask, cached on the mask's bits: a recording's fan never changes."""
-    return _packed_mask_window(np.packbits(valid).tobytes(), valid.shape, taper_px)
+def _mask_window(valid: np.ndarray, p: DefaultParams) -> np.ndarray:
+    """Taper window at the working level of a full-resolution data mask, cached on the
+    mask's bits: a recording's fan never changes."""
+    return _packed_mask_window(np.packbits(valid).tobytes(), valid.shape, p)
 
 
 @lru_cache(maxsize=16)
-def _packed_mask_window(bits: bytes, shape: tuple[int, int], taper_px: float) -> np.ndarray:
+def _packed_mask_window(bits: bytes, shape: tuple[int, int], p: DefaultParams) -> np.ndarray:
     valid = np.unpackbits(np.frombuffer(bits, np.uint8), count=shape[0] * shape[1])
-    return pc.taper_window(valid.reshape(shape).astype(bool), taper_px)
+    valid = _decimate_mask(valid.reshape(shape).astype(bool), p.pyramid_levels)
+    return pc.taper_window(valid, _taper_px(valid.shape, p))
+
+
+@lru_cache(maxsize=8)
+def _grid_window(geometry: SonarGeometry, p: DefaultParams, ground: bool = False
+                 ) -> np.ndarray:
+    """Taper window of the robot-centred polar grid's valid cells (working level)."""
+    valid = robot_polar_grid(geometry, p.pyramid_levels, ground).valid
+    return pc.taper_window(valid, _taper_px(valid.shape, p))
 
 
 @lru_cache(maxsize=16)
@@ -490,17 +801,38 @@ def _rect_window(shape: tuple[int, int], taper_px: float) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _fan_window(geometry: SonarGeometry, width_px: int, taper_px: float) -> np.ndarray:
-    map_col, _, _ = cartesian_maps(geometry, width_px)
-    return pc.taper_window(map_col >= 0, taper_px)
+def _fan_window(geometry: SonarGeometry, width_px: int, levels: int, taper_px: float,
+                ground: bool = False) -> np.ndarray:
+    """Taper window of the Cartesian fan at the working level."""
+    map_col, _, _ = cartesian_maps(geometry, width_px, ground)
+    return pc.taper_window(_decimate_mask(map_col >= 0, levels), taper_px)
 
 
 @lru_cache(maxsize=16)
-def _fan_bearings(geometry: SonarGeometry, width_px: int) -> np.ndarray:
+def _fan_bearings(geometry: SonarGeometry, width_px: int, ground: bool = False) -> np.ndarray:
     """Bearing (rad) of every Cartesian fan pixel, NaN outside the fan."""
-    map_col, _, _ = cartesian_maps(geometry, width_px)
+    map_col, _, _ = cartesian_maps(geometry, width_px, ground)
     bearing = np.interp(map_col, np.arange(geometry.n_beams), geometry.bearings_rad)
     return np.where(map_col >= 0, bearing, np.nan)
+
+
+@lru_cache(maxsize=16)
+def _bearing_per_azimuth(geometry: SonarGeometry, width_px: int) -> np.ndarray:
+    """d(sonar bearing)/d(plate azimuth about the sonar's foot) of every ground-fan pixel.
+
+    The bearing of plate point (rho cos psi, rho sin psi, -h) of the sonar tilted by phi is
+    atan2(A, B) with A = rho sin psi, B = rho cos psi cos phi + h sin phi.
+    """
+    map_col, _, res = cartesian_maps(geometry, width_px, True)
+    h_px, w_px = map_col.shape
+    x = ((h_px - np.arange(h_px) - 0.5) * res)[:, None]
+    y = -(((np.arange(w_px) + 0.5) * res) - 0.5 * w_px * res)[None, :]
+    rho, psi = np.hypot(x, y), np.arctan2(y, x)
+    tilt, height = np.deg2rad(geometry.tilt_deg), geometry.height_m
+    a = rho * np.sin(psi)
+    b = rho * np.cos(psi) * np.cos(tilt) + height * np.sin(tilt)
+    return (rho * (b * np.cos(psi) + a * np.cos(tilt) * np.sin(psi)) / (a * a + b * b)
+            ).astype(np.float32)
 
 
 @lru_cache(maxsize=32)
