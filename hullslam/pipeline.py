@@ -135,11 +135,11 @@ def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
         if rec.groundtruth is not None:
             write_tum(run.path("trajectory_gt.tum"), rec.groundtruth.at(result.trajectory.t))
         write_registrations(run.path("registrations.csv"), result)
-        metrics = odometry_metrics(result, rec, cfg.psr_min)
+        metrics = odometry_metrics(result, rec)
         write_metrics(run.path("metrics.json"), metrics)
         plots = [plot_trajectory(result, rec, run.path("plots/trajectory.png")),
                  plot_velocity(result, rec, run.path("plots/velocity.png")),
-                 plot_psr(result, cfg.psr_min, run.path("plots/psr.png")),
+                 plot_psr(result, run.path("plots/psr.png")),
                  plot_error(result, rec, run.path("plots/error.png"))]
         write_report(run.path("report.md"), f"sonar odometry of {rec.path}", metrics,
                      [p for p in plots if p is not None], rec.notes)

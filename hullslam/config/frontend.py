@@ -22,13 +22,26 @@ class SonarOdometryConfig(StrictModel):
     preset: Literal["thesis", "default"] = "default"
     n_f: int = Field(3, ge=1, le=50)  # frames between registered pairs (thesis: 3)
     width_px: int = Field(1024, ge=128, le=4096)  # Cartesian fan width for the translation
-    psr_min: float = Field(40.0, ge=0)  # thesis: PSR < 40 is an erroneous registration
+    # Reject registrations with a lower PSR; None: the preset's own threshold (PSR_MIN).
+    psr_min: float | None = Field(None, ge=0)
     max_speed_mps: float = Field(0.6, gt=0, le=5)
     max_yaw_rate_deg_s: float = Field(20.0, gt=0, le=360)
     gyro_gate_deg: float | None = Field(1.5, gt=0, le=90)  # |dyaw_sonar - dyaw_gyro| per pair
     wheel_gate_mps: float | None = Field(None, gt=0, le=5)  # |v_sonar - min wheel speed|
     sigma_roll_pitch_deg: float = Field(2.0, gt=0, le=90)  # lifting the planar motion to 3-D
     sigma_z_m: float = Field(0.02, gt=0, le=1)
+
+
+# PSR thresholds per preset. thesis: its PSR < 40 rule (Section 7-1-2; unrelated images gave
+# PSR < 20 there, and up to 15 on simulated unrelated frames here). default: its PSR is on
+# another scale; unrelated simulated frames reach 6.8, overlapping pairs 20-35 (measured on
+# the weld-line recordings, experiments/thesis_reproduction).
+PSR_MIN = {"thesis": 40.0, "default": 12.0}
+
+
+def psr_threshold(cfg: SonarOdometryConfig) -> float:
+    """The PSR acceptance threshold in force."""
+    return PSR_MIN[cfg.preset] if cfg.psr_min is None else cfg.psr_min
 
 
 class FrontendConfig(StrictModel):

@@ -28,8 +28,7 @@ def wheel_distance(rec: Recording, t_end: float) -> float | None:
     return float(np.sum(v[keep][:-1] * np.diff(w.t[keep]))) if keep.sum() > 1 else 0.0
 
 
-def odometry_metrics(result: SonarOdometryResult, rec: Recording, psr_min: float
-                     ) -> dict[str, Metric]:
+def odometry_metrics(result: SonarOdometryResult, rec: Recording) -> dict[str, Metric]:
     """Accuracy (when ground truth exists), robustness and timing of a sonar odometry run."""
     n = len(result.accepted)
     reasons = np.array(result.reason)
@@ -37,7 +36,7 @@ def odometry_metrics(result: SonarOdometryResult, rec: Recording, psr_min: float
         "registrations": Metric(n, "count"),
         "accepted_pct": Metric(100.0 * float(np.mean(result.accepted)), "%"),
         # The thesis's "precision" (Table 7-4): share of registrations with PSR >= threshold.
-        "precision_psr_pct": Metric(100.0 * float(np.mean(result.psr >= psr_min)), "%"),
+        "precision_psr_pct": Metric(100.0 * float(np.mean(result.psr >= result.psr_min)), "%"),
         **{f"rejected_{r}": Metric(int(np.sum(reasons == r)), "count")
            for r in ("psr", "speed", "yaw_rate", "gyro", "wheels")},
         "distance_est_m": Metric(float(path_length(result.trajectory.position)[-1]), "m"),

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hullslam import HullSlamError
-from hullslam.config.frontend import SonarOdometryConfig
+from hullslam.config.frontend import SonarOdometryConfig, psr_threshold
 from hullslam.constraints import Odometry, planar_covariance
 from hullslam.frontend.registration import register_sonar
 from hullslam.geometry import se3
@@ -54,6 +54,7 @@ class SonarOdometryResult:
     reason: tuple[str, ...]
     trajectory: Trajectory
     constraints: tuple[Odometry, ...]
+    psr_min: float  # the PSR threshold that was applied
 
     @property
     def speed_mps(self) -> np.ndarray:
@@ -123,20 +124,24 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
     velocity = np.zeros(3)  # last accepted (dx, dy, dyaw) per second, bridges rejections
     image2, k_loaded = None, -1
     sigma_rp = np.deg2rad(cfg.sigma_roll_pitch_deg)
+    psr_min = psr_threshold(cfg)
+    # The thesis's slant-range fans overstate forward motion on the tilted sonar; it scales the
+    # forward speed by cos(tilt) (eq. B-1). Our default fans are projected onto the plate.
+    forward_scale = np.cos(np.deg2rad(geometry.tilt_deg)) if cfg.preset == "thesis" else 1.0
     for p, (k1, k2) in enumerate(progress(pairs, len(pairs), "register")):
         image1 = image2 if k_loaded == k1 else rec.frame(k1)
         image2, k_loaded = rec.frame(k2), k2
         t1, t2 = float(rec.frame_t[k1]), float(rec.frame_t[k2])
         dt = t2 - t1
         reg = register_sonar(image1, image2, geometry, cfg.preset, width_px=cfg.width_px)
-        s1Ts2 = se3.planar(reg.x_m, reg.y_m, reg.dtheta_rad)
+        s1Ts2 = se3.planar(reg.x_m * forward_scale, reg.y_m, reg.dtheta_rad)
         b1Tb2, cov = body_motion(s1Ts2, reg.cov, mount)
         dx, dy, dyaw = b1Tb2[0, 3], b1Tb2[1, 3], se3.yaw_of(b1Tb2)
         psr = min(reg.translation.psr, reg.rotation.psr)
         reason = ""
         gyro = _gyro_yaw(rec, t1, t2)
         wheel = _wheel_speed(rec, t1, t2)
-        if not np.isfinite(psr) or psr < cfg.psr_min:
+        if not np.isfinite(psr) or psr < psr_min:
             reason = "psr"
         elif np.hypot(dx, dy) / dt > cfg.max_speed_mps:
             reason = "speed"
@@ -172,4 +177,5 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
                                   for k, v in cols.items()},
                                accepted=np.array([r["accepted"] for r in rows], dtype=bool),
                                reason=tuple(r["reason"] for r in rows),
-                               trajectory=trajectory, constraints=tuple(constraints))
+                               trajectory=trajectory, constraints=tuple(constraints),
+                               psr_min=psr_min)

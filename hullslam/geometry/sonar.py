@@ -115,20 +115,25 @@ def cartesian_maps(geometry: SonarGeometry, width_px: int, ground: bool = False
     rows = (height_px - np.arange(height_px) - 0.5) * resolution_m  # forward x
     x, y = np.meshgrid(rows, -cols, indexing="ij")
     if ground:
-        # The plate point (x, y, -h) in the sonar frame, pitched down by the tilt about y.
-        tilt = np.deg2rad(geometry.tilt_deg)
-        xs = x * np.cos(tilt) + h * np.sin(tilt)
-        rng = np.sqrt(x**2 + y**2 + h**2)
-        bearing = np.arctan2(y, xs)
+        map_col, map_row = plate_to_polar(geometry, x, y)
     else:
-        rng = np.hypot(x, y)
-        bearing = np.arctan2(y, x)
-    map_col = geometry.column_of_bearing(bearing)
-    map_row = geometry.row_of_range(rng)
+        map_col = geometry.column_of_bearing(np.arctan2(y, x))
+        map_row = geometry.row_of_range(np.hypot(x, y))
     outside = np.isnan(map_col) | np.isnan(map_row)
     map_col[outside] = -1.0
     map_row[outside] = -1.0
     return map_col.astype(np.float32), map_row.astype(np.float32), resolution_m
+
+
+def plate_to_polar(geometry: SonarGeometry, x: np.ndarray, y: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Fractional polar (column, row) of flat-plate points (x forward, y left) measured from the
+    sonar's foot, ``height_m`` below the sonar tilted down by ``tilt_deg``; NaN outside."""
+    h, tilt = geometry.height_m, np.deg2rad(geometry.tilt_deg)
+    # The plate point (x, y, -h) in the sonar frame, pitched down by the tilt about y.
+    x_sonar = x * np.cos(tilt) + h * np.sin(tilt)
+    return (geometry.column_of_bearing(np.arctan2(y, x_sonar)),
+            geometry.row_of_range(np.sqrt(x**2 + y**2 + h**2)))
 
 
 def polar_to_cartesian(polar: np.ndarray, geometry: SonarGeometry, width_px: int = 512

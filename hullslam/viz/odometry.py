@@ -63,11 +63,11 @@ def plot_velocity(result: SonarOdometryResult, rec: Recording, path: Path) -> Pa
     return _save(fig, path)
 
 
-def plot_psr(result: SonarOdometryResult, psr_min: float, path: Path) -> Path:
+def plot_psr(result: SonarOdometryResult, path: Path) -> Path:
     """PSR of every registration with the acceptance threshold (thesis Fig. 7-6)."""
     fig, ax = plt.subplots(figsize=(10, 3.5), layout="constrained")
     ax.plot(result.t2, result.psr, ".", ms=3, color="tab:purple", label="PSR")
-    ax.axhline(psr_min, color="tab:red", lw=1, label=f"threshold {psr_min:g}")
+    ax.axhline(result.psr_min, color="tab:red", lw=1, label=f"threshold {result.psr_min:g}")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("PSR")
     ax.legend(fontsize=8)
