@@ -52,7 +52,7 @@ RANGE_MARGIN_M = 0.5  # extra grid ranges beyond range_max_m (curved hull)
 COARSE = (8, 2)  # grid stride (range, bearing) on which the smooth fouling is evaluated
 HULL_LUT_M = 0.001  # girth step of the section look-up table (nearest entry)
 WAVE_AMPLITUDE_M = 0.25
-SPECKLE_TABLE = 1 << 22  # hull-fixed speckle variates, indexed by a hash of the hull cell
+SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed speckle variates, indexed by a hash of the cell
 REVERB_LENGTH_M = 0.8  # decay length of the wave reverberation tail
 
 
@@ -130,9 +130,10 @@ class SonarRenderer:
         looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
         self._speckle_table = None
         if keep > 0:
-            self._speckle_table = self.rng.standard_gamma(keep * looks, size=SPECKLE_TABLE,
+            self._speckle_table = self.rng.standard_gamma(keep * looks,
+                                                          size=1 << SPECKLE_TABLE_BITS,
                                                           dtype=np.float32)
-            self._speckle_key = np.uint64(self.rng.integers(0, 2**63 - 1))
+            self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
         # Plate position (body frame) of every bin centre, where its speckle cell lies.
         p_s, _, _ = self._plate(np.maximum(geo.ranges_m, 1e-3), geo.bearings_rad)
         ub, vb = self._body_uv(p_s)
@@ -153,14 +154,15 @@ class SonarRenderer:
             return fresh * np.float32(1.0 / looks)
         s = s_m + cy * self._bin_u - sy * self._bin_v
         g = g_m + sy * self._bin_u + cy * self._bin_v
-        i = np.floor(s / self.dr).astype(np.int64).view(np.uint64)
-        j = np.floor(g / self.dr).astype(np.int64).view(np.uint64)
-        h = (i * np.uint64(0x9E3779B97F4A7C15)) ^ (j * np.uint64(0xC2B2AE3D27D4EB4F)) \
-            ^ self._speckle_key
-        h ^= h >> np.uint64(31)  # splitmix64 finaliser
-        h *= np.uint64(0xBF58476D1CE4E5B9)
-        h ^= h >> np.uint64(29)
-        fixed = self._speckle_table[(h % np.uint64(SPECKLE_TABLE)).astype(np.int64)]
+        inv_cell = np.float32(1.0 / self.dr)
+        i = np.floor(s * inv_cell).astype(np.int32).view(np.uint32)
+        j = np.floor(g * inv_cell).astype(np.int32).view(np.uint32)
+        # A 32-bit multiply-xorshift hash of the cell; its top bits index the table.
+        h = (i * np.uint32(0x9E3779B1)) ^ (j * np.uint32(0x85EBCA77)) ^ self._speckle_key
+        h ^= h >> np.uint32(15)
+        h *= np.uint32(0x2C1B3C6D)
+        h ^= h >> np.uint32(12)
+        fixed = self._speckle_table[h >> np.uint32(32 - SPECKLE_TABLE_BITS)]
         return (fixed + fresh) * np.float32(1.0 / looks)
 
     def _plate(self, r: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, ...]:
