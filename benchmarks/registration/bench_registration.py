@@ -18,7 +18,7 @@ sideways +-4 cm, yaw +-1.2 deg) between two frames.
 
 Usage (from the repository root):
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 \
-        /work/venv/bin/python benchmarks/registration/bench_registration.py [--pairs 40] \
+        python benchmarks/registration/bench_registration.py [--pairs 40] \
         [--native] [--calibrate] [--sonar]
 """
 

@@ -1,0 +1,138 @@
+"""Thesis weld-line experiment (Tables 7-3, 7-4, 7-5) on the simulated datasets 1-4.
+
+Simulates configs/scenarios/weld_line_ds{1..4}.yaml, runs sonar odometry with the `thesis` and
+`default` presets (n_f = 3), and writes the tables to RESULTS.md next to this file.
+
+    python experiments/thesis_reproduction/reproduce.py --work /tmp/thesis_repro [--jobs 2]
+
+Recordings and run folders that already exist in --work are reused, so a stopped run resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from hullslam.config import ScenarioConfig, load_config
+from hullslam.config.frontend import FrontendConfig, SonarOdometryConfig
+from hullslam.pipeline import run_odometry
+from hullslam.sim.scenario import simulate_recording
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+DATASETS = (1, 2, 3, 4)
+PRESETS = ("thesis", "default")
+# Thesis Table 7-3 (visual odometry and wheel encoders) and Table 7-4 (precision).
+THESIS_73 = {1: ("14.42 m, 3.8 %", "29.21 m, 2.6 %", "15.90 m, 6.0 %", "32.39 m, 8.0 %"),
+             2: ("-", "30.33 m, 1.1 %", "-", "31.45 m, 4.8 %"),
+             3: ("14.80 m, 1.3 %", "30.29 m, 1.0 %", "15.50 m, 3.3 %", "31.63 m, 5.4 %"),
+             4: ("14.48 m, 3.5 %", "28.17 m, 6.1 %", "16.15 m, 7.7 %", "31.72 m, 5.7 %")}
+THESIS_74 = {1: "100 %", 2: "100 %", 3: "99.8 %", 4: "86.7 %"}
+
+
+def recording(work: Path, ds: int) -> Path:
+    out = work / "rec" / f"ds{ds}"
+    if not out.exists():
+        config = load_config(ScenarioConfig, ROOT / "configs" / "scenarios" /
+                             f"weld_line_ds{ds}.yaml")
+        simulate_recording(config, out)
+    return out
+
+
+def odometry(work: Path, ds: int, preset: str) -> Path:
+    rec = recording(work, ds)
+    out = work / "runs" / f"{preset}_ds{ds}"
+    if not out.exists():
+        config = FrontendConfig(sonar_odometry=SonarOdometryConfig(preset=preset, n_f=3))
+        run_odometry(rec, out, config)
+    return out
+
+
+def metrics(run: Path) -> dict[str, float | None]:
+    data = json.loads((run / "metrics.json").read_text())
+    return {k: v["value"] for k, v in data.items()}
+
+
+def fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
+    return "-" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def midway_distance(run: Path) -> float | None:
+    """Estimated distance when the true distance passes the 15.0 m marker."""
+    import numpy as np
+
+    est = np.loadtxt(run / "trajectory_est.tum")[:, 1:4]
+    gt = np.loadtxt(run / "trajectory_gt.tum")[:, 1:4]
+    d_gt = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(gt, axis=0), axis=1))])
+    d_est = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(est, axis=0), axis=1))])
+    k = int(np.searchsorted(d_gt, 15.0))
+    return float(d_est[k]) if k < len(d_est) else None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", type=Path, required=True, help="folder for recordings/runs")
+    parser.add_argument("--jobs", type=int, default=1)
+    args = parser.parse_args()
+    jobs = [(ds, preset) for ds in DATASETS for preset in PRESETS]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        list(pool.map(recording, [args.work] * len(DATASETS), DATASETS))  # simulate once each
+        runs = dict(zip(jobs, pool.map(odometry, [args.work] * len(jobs),
+                                       *zip(*jobs, strict=True)), strict=True))
+    write_results(runs)
+
+
+def write_results(runs: dict[tuple[int, str], Path]) -> None:
+    lines = ["# Thesis reproduction: weld-line datasets 1-4 (simulated)", "",
+             "Regenerate: `python experiments/thesis_reproduction/reproduce.py "
+             "--work /tmp/thesis_repro --jobs 2` (about 30 min on 2 cores).", "",
+             "Simulated recordings of `configs/scenarios/weld_line_ds{1..4}.yaml` (30.0 m from "
+             "weld line to weld line, marker at 15.0 m, depths 9.2 / 12.2 / 12.4 / 6.5 m); sonar "
+             "odometry with n_f = 3. Error build-up is thesis eq. 4-1 (position error per metre "
+             "travelled); wheels are the thesis's min of the three encoders (eq. 7-1).", "",
+             "## Table 7-3: estimated distance and error build-up", "",
+             "| dataset | marker | thesis VO | thesis wheels | ours `thesis` | ours `default` | "
+             "ours wheels |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for ds in DATASETS:
+        m = {p: metrics(runs[(ds, p)]) for p in PRESETS}
+        th = THESIS_73[ds]
+        mids = {p: midway_distance(runs[(ds, p)]) for p in PRESETS}
+        cells_mid = [f"{fmt(mids[p])} m, {fmt(m[p].get('ebu_midway_pct'), 1)} %" for p in PRESETS]
+        cells_fin = [f"{fmt(m[p]['distance_est_m'])} m, {fmt(m[p].get('ebu_final_pct'), 1)} %"
+                     for p in PRESETS]
+        wheel = m["default"]
+        lines.append(f"| {ds} | midway | {th[0]} | {th[2]} | {cells_mid[0]} | {cells_mid[1]} | "
+                     f"- |")
+        lines.append(f"| {ds} | final | {th[1]} | {th[3]} | {cells_fin[0]} | {cells_fin[1]} | "
+                     f"{fmt(wheel.get('wheel_distance_m'))} m, "
+                     f"{fmt(wheel.get('wheel_distance_error_pct'), 1)} % |")
+    lines += ["", "Our wheel error is the distance error (|d_wheels - d_true| / d_true): the "
+              "simulated encoders only see noise and quantisation here, no slip, as on the "
+              "thesis's Pioneering Spirit runs.", "",
+              "## Table 7-4: precision (share of registrations with PSR >= 40) and acceptance",
+              "", "| dataset | thesis | ours `thesis` PSR >= 40 | ours `default` accepted "
+              "(all gates) | ATE RMSE `thesis` | ATE RMSE `default` |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    for ds in DATASETS:
+        m = {p: metrics(runs[(ds, p)]) for p in PRESETS}
+        lines.append(f"| {ds} | {THESIS_74[ds]} | {fmt(m['thesis']['precision_psr_pct'], 1)} % | "
+                     f"{fmt(m['default']['accepted_pct'], 1)} % | "
+                     f"{fmt(m['thesis'].get('ate_rmse_m'), 3)} m | "
+                     f"{fmt(m['default'].get('ate_rmse_m'), 3)} m |")
+    lines += ["", "## Table 7-5: time per registration (dataset 1, one registration = rotation "
+              "+ translation)", "", "| | thesis (MATLAB, i7-3630QM) | ours `thesis` | ours "
+              "`default` |", "| --- | --- | --- | --- |"]
+    m = {p: metrics(runs[(1, p)]) for p in PRESETS}
+    for stat in ("median", "p95", "max"):
+        key = f"registration_time_{stat}"
+        lines.append(f"| {stat} | {'2397 ms (mean)' if stat == 'median' else '-'} | "
+                     f"{fmt(m['thesis'].get(key), 0)} ms | {fmt(m['default'].get(key), 0)} ms |")
+    lines += ["", "Times are per registration on one core of this 2-core machine, Cartesian fan "
+              "1024 px wide, sonar 256 beams x 512 bins (the thesis: 768 x 1666 native)."]
+    (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
