@@ -67,7 +67,7 @@ from hullslam.io.recording import HullFile, Recording, SonarFile, open_recording
 from hullslam.io.run import RunWriter
 from hullslam.sim.scenario import simulate_recording
 from hullslam.trajectory import Trajectory, planar_quat, write_tum
-from hullslam.viz.odometry import plot_error, plot_psr, plot_trajectory, plot_velocity
+from hullslam.viz.odometry import plot_psr, plot_velocity
 from hullslam.viz.run import plot_error_vs_distance, plot_plate_trajectory
 
 Progress = Callable[[Iterable, int, str], Iterable]
@@ -132,17 +132,22 @@ def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
         t0 = time.perf_counter()
         run.path("config.yaml").write_text(dump_yaml(config))
         write_tum(run.path("trajectory_est.tum"), result.trajectory)
-        if rec.groundtruth is not None:
-            write_tum(run.path("trajectory_gt.tum"), rec.groundtruth.at(result.trajectory.t))
+        gt = None if rec.groundtruth is None else rec.groundtruth.at(result.trajectory.t)
+        if gt is not None:
+            write_tum(run.path("trajectory_gt.tum"), gt)
         write_registrations(run.path("registrations.csv"), result)
         metrics = odometry_metrics(result, rec)
         write_metrics(run.path("metrics.json"), metrics)
-        plots = [plot_trajectory(result, rec, run.path("plots/trajectory.png")),
+        plots = [plot_plate_trajectory(result.trajectory, gt, "sonar odometry",
+                                       run.path("plots/trajectory.png"),
+                                       rejected=np.flatnonzero(~result.accepted) + 1),
                  plot_velocity(result, rec, run.path("plots/velocity.png")),
-                 plot_psr(result, run.path("plots/psr.png")),
-                 plot_error(result, rec, run.path("plots/error.png"))]
+                 plot_psr(result, run.path("plots/psr.png"))]
+        if gt is not None:
+            plots.append(plot_error_vs_distance(result.trajectory, gt,
+                                                run.path("plots/error.png")))
         write_report(run.path("report.md"), f"sonar odometry of {rec.path}", metrics,
-                     [p for p in plots if p is not None], rec.notes)
+                     plots, rec.notes)
         timings["evaluation"] = time.perf_counter() - t0
         run.write_run_json(seed=None, timings_s=timings, recording=str(Path(recording).resolve()))
         run.commit()

@@ -1,4 +1,7 @@
-"""Figures of a sonar odometry run: trajectory, velocity (thesis Fig. 7-4), PSR (Fig. 7-6)."""
+"""Figures of a sonar odometry run: velocity (thesis Fig. 7-4) and PSR (Fig. 7-6).
+
+Trajectory and error plots are shared with every run: hullslam.viz.run.
+"""
 
 from __future__ import annotations
 
@@ -18,28 +21,6 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-def plot_trajectory(result: SonarOdometryResult, rec: Recording, path: Path) -> Path:
-    """Estimated vs true trajectory on the plate (chart when the hull is known)."""
-    fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
-    est = result.trajectory.position
-    ax.plot(est[:, 0], est[:, 1], color="tab:orange", label="sonar odometry")
-    if rec.groundtruth is not None:
-        gt = rec.groundtruth.position
-        ax.plot(gt[:, 0], gt[:, 1], color="tab:blue", lw=1, label="ground truth")
-    rejected = np.flatnonzero(~result.accepted) + 1
-    if rejected.size:
-        ax.plot(est[rejected, 0], est[rejected, 1], "x", color="tab:red", ms=4,
-                label="rejected registration")
-    ax.plot(est[0, 0], est[0, 1], "o", color="tab:green", label="start")
-    ax.set_xlabel("plate x = s along the ship [m]")
-    ax.set_ylabel("plate y = g down the hull [m]")
-    ax.invert_yaxis()
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=8)
-    ax.set_title("trajectory")
-    return _save(fig, path)
 
 
 def plot_velocity(result: SonarOdometryResult, rec: Recording, path: Path) -> Path:
@@ -72,21 +53,4 @@ def plot_psr(result: SonarOdometryResult, path: Path) -> Path:
     ax.set_ylabel("PSR")
     ax.legend(fontsize=8)
     ax.set_title("peak-to-sidelobe ratio (thesis Fig. 7-6)")
-    return _save(fig, path)
-
-
-def plot_error(result: SonarOdometryResult, rec: Recording, path: Path) -> Path | None:
-    """Position error against distance travelled."""
-    if rec.groundtruth is None:
-        return None
-    est = result.trajectory
-    gt = rec.groundtruth.at(est.t)
-    err = np.linalg.norm(est.position - gt.position, axis=1)
-    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gt.position, axis=0),
-                                                                 axis=1))])
-    fig, ax = plt.subplots(figsize=(8, 3.5), layout="constrained")
-    ax.plot(travelled, err, color="tab:orange")
-    ax.set_xlabel("distance travelled [m]")
-    ax.set_ylabel("position error [m]")
-    ax.set_title("error build-up")
     return _save(fig, path)

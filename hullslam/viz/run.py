@@ -20,15 +20,19 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_plate_trajectory(est: Trajectory, gt: Trajectory | None, label: str, path: Path
-                          ) -> Path:
-    """Estimated keyframe poses vs the truth on the plate (x = s along, y = g down)."""
+def plot_plate_trajectory(est: Trajectory, gt: Trajectory | None, label: str, path: Path,
+                          rejected: np.ndarray | None = None) -> Path:
+    """Estimated poses vs the truth on the plate (x = s along, y = g down); ``rejected``:
+    indices of poses reached without a measurement (e.g. a rejected registration)."""
     fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
     if gt is not None:
         ax.plot(gt.position[:, 0], gt.position[:, 1], color="tab:blue", lw=1,
                 label="ground truth")
     ax.plot(est.position[:, 0], est.position[:, 1], ".-", ms=3, color="tab:orange",
             label=label)
+    if rejected is not None and rejected.size:
+        ax.plot(est.position[rejected, 0], est.position[rejected, 1], "x", color="tab:red",
+                ms=4, label="rejected registration")
     ax.plot(est.position[0, 0], est.position[0, 1], "o", color="tab:green", label="start")
     ax.set_xlabel("plate x = s along the ship [m]")
     ax.set_ylabel("plate y = g down the hull [m]")
