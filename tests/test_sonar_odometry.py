@@ -83,6 +83,17 @@ def test_straight_lane_is_tracked(straight_run):
     assert metrics["ate_max_m"]["value"] < 0.05
 
 
+def test_gyro_heading_option(straight_run, tmp_path):
+    rec = straight_run.parent / "rec"
+    result = run("odometry", str(rec), "--out", str(tmp_path / "gyro"),
+                 "--set", "sonar_odometry.rotation=gyro")
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((tmp_path / "gyro" / "metrics.json").read_text())
+    # The MTi-20 gyro over ~12 s: its bias (18 deg/h in-run, drawn per mission) gave 0.12 deg.
+    assert abs(metrics["heading_error_final_deg"]["value"]) < 0.5
+    assert metrics["distance_error_pct"]["value"] < 3.0
+
+
 def test_odometry_on_a_static_real_sonar(oculus_rec, tmp_path):
     result = run("odometry", str(oculus_rec), "--out", str(tmp_path / "run"),
                  "--set", "sonar_odometry.n_f=1", "--set", "sonar_odometry.psr_min=0",

@@ -1,7 +1,8 @@
 """Thesis weld-line experiment (Tables 7-3, 7-4, 7-5) on the simulated datasets 1-4.
 
 Simulates configs/scenarios/weld_line_ds{1..4}.yaml, runs sonar odometry with the `thesis` and
-`default` presets (n_f = 3), and writes the tables to RESULTS.md next to this file.
+`default` presets and with `default` taking its heading from the gyro (n_f = 3), and writes the
+tables to RESULTS.md next to this file.
 
     python experiments/thesis_reproduction/reproduce.py --work /tmp/thesis_repro [--jobs 2]
 
@@ -23,7 +24,9 @@ from hullslam.sim.scenario import simulate_recording
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 DATASETS = (1, 2, 3, 4)
-PRESETS = ("thesis", "default")
+# Front-end variants: run-folder name -> SonarOdometryConfig fields.
+VARIANTS = {"thesis": {"preset": "thesis"}, "default": {"preset": "default"},
+            "default_gyro": {"preset": "default", "rotation": "gyro"}}
 # Thesis Table 7-3 (visual odometry and wheel encoders) and Table 7-4 (precision).
 THESIS_73 = {1: ("14.42 m, 3.8 %", "29.21 m, 2.6 %", "15.90 m, 6.0 %", "32.39 m, 8.0 %"),
              2: ("-", "30.33 m, 1.1 %", "-", "31.45 m, 4.8 %"),
@@ -41,11 +44,11 @@ def recording(work: Path, ds: int) -> Path:
     return out
 
 
-def odometry(work: Path, ds: int, preset: str) -> Path:
+def odometry(work: Path, ds: int, variant: str) -> Path:
     rec = recording(work, ds)
-    out = work / "runs" / f"{preset}_ds{ds}"
+    out = work / "runs" / f"{variant}_ds{ds}"
     if not out.exists():
-        config = FrontendConfig(sonar_odometry=SonarOdometryConfig(preset=preset, n_f=3))
+        config = FrontendConfig(sonar_odometry=SonarOdometryConfig(n_f=3, **VARIANTS[variant]))
         run_odometry(rec, out, config)
     return out
 
@@ -76,7 +79,7 @@ def main() -> None:
     parser.add_argument("--work", type=Path, required=True, help="folder for recordings/runs")
     parser.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args()
-    jobs = [(ds, preset) for ds in DATASETS for preset in PRESETS]
+    jobs = [(ds, variant) for ds in DATASETS for variant in VARIANTS]
     with ProcessPoolExecutor(args.jobs) as pool:
         list(pool.map(recording, [args.work] * len(DATASETS), DATASETS))  # simulate once each
         runs = dict(zip(jobs, pool.map(odometry, [args.work] * len(jobs),
@@ -94,37 +97,42 @@ def write_results(runs: dict[tuple[int, str], Path]) -> None:
              "travelled); wheels are the thesis's min of the three encoders (eq. 7-1).", "",
              "## Table 7-3: estimated distance and error build-up", "",
              "| dataset | marker | thesis VO | thesis wheels | ours `thesis` | ours `default` | "
-             "ours wheels |", "| --- | --- | --- | --- | --- | --- | --- |"]
+             "ours `default` + gyro heading | ours wheels |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for ds in DATASETS:
-        m = {p: metrics(runs[(ds, p)]) for p in PRESETS}
+        m = {p: metrics(runs[(ds, p)]) for p in VARIANTS}
         th = THESIS_73[ds]
-        mids = {p: midway_distance(runs[(ds, p)]) for p in PRESETS}
-        cells_mid = [f"{fmt(mids[p])} m, {fmt(m[p].get('ebu_midway_pct'), 1)} %" for p in PRESETS]
+        mids = {p: midway_distance(runs[(ds, p)]) for p in VARIANTS}
+        cells_mid = [f"{fmt(mids[p])} m, {fmt(m[p].get('ebu_midway_pct'), 1)} %" for p in VARIANTS]
         cells_fin = [f"{fmt(m[p]['distance_est_m'])} m, {fmt(m[p].get('ebu_final_pct'), 1)} %"
-                     for p in PRESETS]
+                     for p in VARIANTS]
         wheel = m["default"]
-        lines.append(f"| {ds} | midway | {th[0]} | {th[2]} | {cells_mid[0]} | {cells_mid[1]} | "
-                     f"- |")
-        lines.append(f"| {ds} | final | {th[1]} | {th[3]} | {cells_fin[0]} | {cells_fin[1]} | "
+        lines.append(f"| {ds} | midway | {th[0]} | {th[2]} | {' | '.join(cells_mid)} | - |")
+        lines.append(f"| {ds} | final | {th[1]} | {th[3]} | {' | '.join(cells_fin)} | "
                      f"{fmt(wheel.get('wheel_distance_m'))} m, "
                      f"{fmt(wheel.get('wheel_distance_error_pct'), 1)} % |")
     lines += ["", "Our wheel error is the distance error (|d_wheels - d_true| / d_true): the "
               "simulated encoders only see noise and quantisation here, no slip, as on the "
               "thesis's Pioneering Spirit runs.", "",
-              "## Table 7-4: precision (share of registrations with PSR >= 40) and acceptance",
-              "", "| dataset | thesis | ours `thesis` PSR >= 40 | ours `default` accepted "
-              "(all gates) | ATE RMSE `thesis` | ATE RMSE `default` |",
-              "| --- | --- | --- | --- | --- | --- |"]
+              "## Table 7-4: precision (share of registrations with PSR >= threshold)", "",
+              "| dataset | thesis | ours `thesis` (PSR >= 40) | ours `default` (PSR >= 12) |",
+              "| --- | --- | --- | --- |"]
     for ds in DATASETS:
-        m = {p: metrics(runs[(ds, p)]) for p in PRESETS}
+        m = {p: metrics(runs[(ds, p)]) for p in VARIANTS}
         lines.append(f"| {ds} | {THESIS_74[ds]} | {fmt(m['thesis']['precision_psr_pct'], 1)} % | "
-                     f"{fmt(m['default']['accepted_pct'], 1)} % | "
-                     f"{fmt(m['thesis'].get('ate_rmse_m'), 3)} m | "
-                     f"{fmt(m['default'].get('ate_rmse_m'), 3)} m |")
+                     f"{fmt(m['default']['precision_psr_pct'], 1)} % |")
+    lines += ["", "## Trajectory accuracy: ATE RMSE and final heading error", "",
+              "| dataset | " + " | ".join(f"`{v}` ATE, heading" for v in VARIANTS) + " |",
+              "| --- |" + " --- |" * len(VARIANTS)]
+    for ds in DATASETS:
+        m = {p: metrics(runs[(ds, p)]) for p in VARIANTS}
+        lines.append(f"| {ds} | " + " | ".join(
+            f"{fmt(m[v].get('ate_rmse_m'), 3)} m, {fmt(m[v].get('heading_error_final_deg'), 2)} deg"
+            for v in VARIANTS) + " |")
     lines += ["", "## Table 7-5: time per registration (dataset 1, one registration = rotation "
               "+ translation)", "", "| | thesis (MATLAB, i7-3630QM) | ours `thesis` | ours "
               "`default` |", "| --- | --- | --- | --- |"]
-    m = {p: metrics(runs[(1, p)]) for p in PRESETS}
+    m = {p: metrics(runs[(1, p)]) for p in VARIANTS}
     for stat in ("median", "p95", "max"):
         key = f"registration_time_{stat}"
         lines.append(f"| {stat} | {'2397 ms (mean)' if stat == 'median' else '-'} | "

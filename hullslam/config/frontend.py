@@ -20,6 +20,10 @@ class SonarOdometryConfig(StrictModel):
 
     enabled: bool = True
     preset: Literal["thesis", "default"] = "default"
+    # Heading change per pair from the sonar registration, or from the gyro (body z rate
+    # integrated): the thesis found sonar yaw too unreliable (Section 7-2) and the IMU's rate
+    # gyro is good over a pair; the translation always comes from the sonar.
+    rotation: Literal["sonar", "gyro"] = "sonar"
     n_f: int = Field(3, ge=1, le=50)  # frames between registered pairs (thesis: 3)
     width_px: int = Field(1024, ge=128, le=4096)  # Cartesian fan width for the translation
     # Reject registrations with a lower PSR; None: the preset's own threshold (PSR_MIN).

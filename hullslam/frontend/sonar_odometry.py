@@ -134,12 +134,16 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
         t1, t2 = float(rec.frame_t[k1]), float(rec.frame_t[k2])
         dt = t2 - t1
         reg = register_sonar(image1, image2, geometry, cfg.preset, width_px=cfg.width_px)
-        s1Ts2 = se3.planar(reg.x_m * forward_scale, reg.y_m, reg.dtheta_rad)
+        gyro = _gyro_yaw(rec, t1, t2)
+        if cfg.rotation == "gyro" and gyro is None:
+            raise HullSlamError(f"{rec.path}: sonar_odometry.rotation is 'gyro' but there is no "
+                                f"imu.csv")
+        dtheta = gyro if cfg.rotation == "gyro" else reg.dtheta_rad
+        s1Ts2 = se3.planar(reg.x_m * forward_scale, reg.y_m, dtheta)
         b1Tb2, cov = body_motion(s1Ts2, reg.cov, mount)
         dx, dy, dyaw = b1Tb2[0, 3], b1Tb2[1, 3], se3.yaw_of(b1Tb2)
         psr = min(reg.translation.psr, reg.rotation.psr)
         reason = ""
-        gyro = _gyro_yaw(rec, t1, t2)
         wheel = _wheel_speed(rec, t1, t2)
         if not np.isfinite(psr) or psr < psr_min:
             reason = "psr"
