@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -90,7 +91,8 @@ def main() -> None:
 def write_results(runs: dict[tuple[int, str], Path]) -> None:
     lines = ["# Thesis reproduction: weld-line datasets 1-4 (simulated)", "",
              "Regenerate: `python experiments/thesis_reproduction/reproduce.py "
-             "--work /tmp/thesis_repro --jobs 2` (about 30 min on 2 cores).", "",
+             "--work /tmp/thesis_repro --jobs 2` (about 20 min on 2 cores).", "",
+             "What the numbers say, and what they do not, is discussed in README.md.", "",
              "Simulated recordings of `configs/scenarios/weld_line_ds{1..4}.yaml` (30.0 m from "
              "weld line to weld line, marker at 15.0 m, depths 9.2 / 12.2 / 12.4 / 6.5 m); sonar "
              "odometry with n_f = 3. Error build-up is thesis eq. 4-1 (position error per metre "
@@ -139,6 +141,14 @@ def write_results(runs: dict[tuple[int, str], Path]) -> None:
                      f"{fmt(m['thesis'].get(key), 0)} ms | {fmt(m['default'].get(key), 0)} ms |")
     lines += ["", "Times are per registration on one core of this 2-core machine, Cartesian fan "
               "1024 px wide, sonar 256 beams x 512 bins (the thesis: 768 x 1666 native)."]
+    lines += ["", "## Figures", ""]
+    figures = HERE / "figures"
+    figures.mkdir(exist_ok=True)
+    for ds, variant, plot in ((1, "default", "velocity"), (1, "default_gyro", "error"),
+                              (1, "thesis", "error"), (4, "default", "trajectory")):
+        name = f"ds{ds}_{variant}_{plot}.png"
+        shutil.copyfile(runs[(ds, variant)] / "plots" / f"{plot}.png", figures / name)
+        lines.append(f"![dataset {ds}, {variant}: {plot}](figures/{name})")
     (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n")
 
 
