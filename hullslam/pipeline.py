@@ -110,7 +110,7 @@ def register_images(path1: Path | str, path2: Path | str, *, polar: bool, preset
         if geometry.shape != images[0].shape:
             raise HullSlamError(f"{sonar_yaml}: describes {geometry.shape} images, {path1} is "
                                 f"{images[0].shape}")
-        out["rotation_deg"] = float(np.rad2deg(rotation_of_column_shift(geometry, r.tx_px)))
+        out["rotation_deg"] = float(np.rad2deg(rotation_of_column_shift(geometry, r.tx_px)[0]))
     return out
 
 

@@ -124,11 +124,10 @@ def test_register_command_sign_convention(oculus_rec, tmp_path, polar):
     assert out["ty_px"] == pytest.approx(ty, abs=0.1)
     assert {"psr", "fc", "time_ms"} <= set(out)
     if polar:  # content moving to higher columns = a left (counter-clockwise) turn
-        bearings = yaml.safe_load((oculus_rec / "sonar.yaml").read_text())["bearings_deg"]
-        centre = (len(bearings) - 1) / 2
-        cols = np.arange(len(bearings))
-        expected = np.interp(centre, cols, bearings) - np.interp(centre + tx, cols, bearings)
-        assert out["rotation_deg"] == pytest.approx(expected, abs=0.01)
+        bearings = np.array(yaml.safe_load((oculus_rec / "sonar.yaml").read_text())
+                            ["bearings_deg"])
+        expected = np.mean(bearings[:-tx] - bearings[tx:])  # every beam moved tx columns
+        assert out["rotation_deg"] == pytest.approx(expected, abs=0.02)
         assert 7 * 0.2 < out["rotation_deg"] < 7 * 0.27
 
 

@@ -36,7 +36,12 @@ import scipy.fft as sfft
 
 from hullslam import HullSlamError
 from hullslam.frontend import phase_correlation as pc
-from hullslam.geometry.sonar import SonarGeometry, cartesian_maps, plate_to_polar
+from hullslam.geometry.sonar import (
+    SonarGeometry,
+    cartesian_maps,
+    plate_to_polar,
+    rotation_of_column_shift,
+)
 
 # Covariance given when the peak is not a proper maximum (flat or saddle): large, so that a
 # back-end trusts the measurement very little, but finite.
@@ -259,7 +264,7 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
 
     if isinstance(params, ThesisPreset):
         rot = _register_thesis(a, b, params.polar, polar=True, mask=None)
-        dtheta, dtheta_dtx = _rotation_from_column_shift(geometry, rot.tx_px)
+        dtheta, dtheta_dtx = rotation_of_column_shift(geometry, rot.tx_px)
         col2 = _rotated_fan_columns(geometry, width_px, dtheta)
         fan1 = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         fan2 = cv2.remap(b, col2, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
@@ -844,20 +849,3 @@ def _gaussian_weight(shape: tuple[int, int], sigma_px: float) -> np.ndarray:
     return np.exp(-2.0 * np.pi**2 * sigma_px**2 * (fy**2 + fx**2)).astype(np.float32)
 
 
-def _rotation_from_column_shift(geometry: SonarGeometry, tx_beams: float
-                                ) -> tuple[float, float]:
-    """Sonar rotation (rad, CCW +) from a polar column shift, and d(rotation)/d(shift).
-
-    Content at column c moves to c + tx, i.e. from bearing b(c) to b(c + tx) = b(c) - dtheta;
-    with non-uniform bearings the difference is averaged over the columns that stay inside.
-    """
-    b = geometry.bearings_rad
-    cols = np.arange(geometry.n_beams, dtype=float)
-    moved = cols + tx_beams
-    keep = (moved >= 0) & (moved <= geometry.n_beams - 1)
-    if not keep.any():
-        spacing = float(b[0] - b[-1]) / (geometry.n_beams - 1)
-        return tx_beams * spacing, spacing
-    dtheta = float(np.mean(b[keep] - np.interp(moved[keep], cols, b)))
-    spacing = float(np.mean(-np.gradient(b)[keep]))
-    return dtheta, spacing

@@ -153,13 +153,21 @@ def polar_to_cartesian(polar: np.ndarray, geometry: SonarGeometry, width_px: int
     return fan, res
 
 
-def rotation_of_column_shift(geometry: SonarGeometry, tx_beams: float) -> float:
-    """Sonar rotation (rad, counter-clockwise +) that moves polar content by tx_beams columns.
+def rotation_of_column_shift(geometry: SonarGeometry, tx_beams: float) -> tuple[float, float]:
+    """Sonar rotation (rad, counter-clockwise +) that moves polar content by tx_beams columns,
+    and d(rotation)/d(shift) (rad per column).
 
-    A left turn moves the scene to lower bearings, i.e. higher column indices; with
-    non-uniform bearings the shift is read about the central column.
+    A left turn moves the scene to lower bearings, i.e. higher column indices: content at
+    column c moves to c + tx, from bearing b(c) to b(c + tx) = b(c) - dtheta. With non-uniform
+    bearings the difference is averaged over the columns that stay inside.
     """
     b = geometry.bearings_rad
-    centre = (geometry.n_beams - 1) / 2.0
     cols = np.arange(geometry.n_beams, dtype=float)
-    return float(np.interp(centre, cols, b) - np.interp(centre + tx_beams, cols, b))
+    moved = cols + tx_beams
+    keep = (moved >= 0) & (moved <= geometry.n_beams - 1)
+    if not keep.any():
+        spacing = float(b[0] - b[-1]) / (geometry.n_beams - 1)
+        return tx_beams * spacing, spacing
+    dtheta = float(np.mean(b[keep] - np.interp(moved[keep], cols, b)))
+    spacing = float(np.mean(-np.gradient(b)[keep]))
+    return dtheta, spacing
