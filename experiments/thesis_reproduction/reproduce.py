@@ -36,18 +36,19 @@ THESIS_73 = {1: ("14.42 m, 3.8 %", "29.21 m, 2.6 %", "15.90 m, 6.0 %", "32.39 m,
 THESIS_74 = {1: "100 %", 2: "100 %", 3: "99.8 %", 4: "86.7 %"}
 
 
-def recording(work: Path, ds: int) -> Path:
-    out = work / "rec" / f"ds{ds}"
+def recording(work: Path, ds: int | str) -> Path:
+    """The simulated recording of weld-line dataset ds (1-4) or of the scenario named ds."""
+    name = f"weld_line_ds{ds}" if isinstance(ds, int) else ds
+    out = work / "rec" / (f"ds{ds}" if isinstance(ds, int) else ds)
     if not out.exists():
-        config = load_config(ScenarioConfig, ROOT / "configs" / "scenarios" /
-                             f"weld_line_ds{ds}.yaml")
+        config = load_config(ScenarioConfig, ROOT / "configs" / "scenarios" / f"{name}.yaml")
         simulate_recording(config, out)
     return out
 
 
-def odometry(work: Path, ds: int, variant: str) -> Path:
+def odometry(work: Path, ds: int | str, variant: str) -> Path:
     rec = recording(work, ds)
-    out = work / "runs" / f"{variant}_ds{ds}"
+    out = work / "runs" / (f"{variant}_ds{ds}" if isinstance(ds, int) else f"{variant}_{ds}")
     if not out.exists():
         config = FrontendConfig(sonar_odometry=SonarOdometryConfig(n_f=3, **VARIANTS[variant]))
         run_odometry(rec, out, config)
@@ -81,8 +82,10 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args()
     jobs = [(ds, variant) for ds in DATASETS for variant in VARIANTS]
+    jobs += [("wheel_slip", variant) for variant in ("thesis", "default")]
     with ProcessPoolExecutor(args.jobs) as pool:
-        list(pool.map(recording, [args.work] * len(DATASETS), DATASETS))  # simulate once each
+        sources = [*DATASETS, "wheel_slip"]
+        list(pool.map(recording, [args.work] * len(sources), sources))  # simulate once each
         runs = dict(zip(jobs, pool.map(odometry, [args.work] * len(jobs),
                                        *zip(*jobs, strict=True)), strict=True))
     write_results(runs)
@@ -91,7 +94,7 @@ def main() -> None:
 def write_results(runs: dict[tuple[int, str], Path]) -> None:
     lines = ["# Thesis reproduction: weld-line datasets 1-4 (simulated)", "",
              "Regenerate: `python experiments/thesis_reproduction/reproduce.py "
-             "--work /tmp/thesis_repro --jobs 2` (about 20 min on 2 cores).", "",
+             "--work /tmp/thesis_repro --jobs 2` (about 25 min on 2 cores).", "",
              "What the numbers say, and what they do not, is discussed in README.md.", "",
              "Simulated recordings of `configs/scenarios/weld_line_ds{1..4}.yaml` (30.0 m from "
              "weld line to weld line, marker at 15.0 m, depths 9.2 / 12.2 / 12.4 / 6.5 m); sonar "
@@ -141,12 +144,25 @@ def write_results(runs: dict[tuple[int, str], Path]) -> None:
                      f"{fmt(m['thesis'].get(key), 0)} ms | {fmt(m['default'].get(key), 0)} ms |")
     lines += ["", "Times are per registration on one core of this 2-core machine, Cartesian fan "
               "1024 px wide, sonar 256 beams x 512 bins (the thesis: 768 x 1666 native)."]
+    lines += ["", "## Wheel slip (thesis Table 7-7, Fig. 7-11, 7-12)", "",
+              "`configs/scenarios/wheel_slip.yaml`: 6.5 m along the flat side; from 48 s the "
+              "robot moves at 15 % of its wheel speed.", "",
+              "| | true distance | wheels (min of three) | ours `thesis` | ours `default` |",
+              "| --- | --- | --- | --- | --- |"]
+    m = {v: metrics(runs[("wheel_slip", v)]) for v in ("thesis", "default")}
+    lines.append(f"| distance | {fmt(m['default'].get('distance_true_m'))} m | "
+                 f"{fmt(m['default'].get('wheel_distance_m'))} m | "
+                 f"{fmt(m['thesis']['distance_est_m'])} m | "
+                 f"{fmt(m['default']['distance_est_m'])} m |")
+    lines.append(f"| error build-up | | | {fmt(m['thesis'].get('ebu_final_pct'), 1)} % | "
+                 f"{fmt(m['default'].get('ebu_final_pct'), 1)} % |")
     lines += ["", "## Figures", ""]
     figures = HERE / "figures"
     figures.mkdir(exist_ok=True)
     for ds, variant, plot in ((1, "default", "velocity"), (1, "default_gyro", "error"),
-                              (1, "thesis", "error"), (4, "default", "trajectory")):
-        name = f"ds{ds}_{variant}_{plot}.png"
+                              (1, "thesis", "error"), (4, "default", "trajectory"),
+                              ("wheel_slip", "default", "velocity")):
+        name = f"{'ds' if isinstance(ds, int) else ''}{ds}_{variant}_{plot}.png"
         shutil.copyfile(runs[(ds, variant)] / "plots" / f"{plot}.png", figures / name)
         lines.append(f"![dataset {ds}, {variant}: {plot}](figures/{name})")
     (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n")
