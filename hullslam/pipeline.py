@@ -40,12 +40,9 @@ from hullslam.constraints import (
 )
 from hullslam.evaluation.metrics import (
     Metric,
-    ate,
-    error_build_up,
-    heading_error_build_up,
-    index_at_distance,
     path_length,
     timing_summary,
+    trajectory_errors,
     write_metrics,
 )
 from hullslam.evaluation.odometry import odometry_metrics
@@ -466,22 +463,7 @@ def experiment_metrics(est: Trajectory, gt: Trajectory | None, est_wTb: np.ndarr
     m: dict[str, Metric] = {"n_keyframes": Metric(len(est), ""),
                             "distance_est_m": Metric(float(path_length(est.position)[-1]), "m")}
     if gt is not None:
-        # Positions on the plate (x, y): z is the height above the hull, reported below.
-        e, g = est.position[:, :2], gt.position[:, :2]
-        rmse, worst = ate(e, g)
-        dist = float(path_length(g)[-1])
-        mid = index_at_distance(g, 0.5 * dist)
-        heading = np.rad2deg(np.angle(np.exp(1j * (est.yaw - gt.yaw))))
-        turned = abs(np.unwrap(gt.yaw)[-1] - gt.yaw[0]) >= np.deg2rad(5.0)
-        m |= {"distance_gt_m": Metric(dist, "m"),
-              "ate_rmse_m": Metric(rmse, "m"), "ate_max_m": Metric(worst, "m"),
-              "ebu_final_pct": Metric(error_build_up(e, g), "%"),
-              "ebu_midway_pct": Metric(error_build_up(e, g, mid) if mid else None, "%"),
-              "heading_error_final_deg": Metric(float(abs(heading[-1])), "deg"),
-              "heading_error_max_deg": Metric(float(np.max(np.abs(heading))), "deg"),
-              # A % of the true heading change: meaningless on a straight line (< 5 deg).
-              "heading_ebu_pct": Metric(heading_error_build_up(est.yaw, gt.yaw) if turned
-                                        else None, "%")}
+        m |= trajectory_errors(est, gt)
     if gt_wTb is not None:
         depth_err = gt_wTb[:, 2, 3] - est_wTb[:, 2, 3]  # depth = -z
         m |= {"depth_error_rms_m": Metric(float(np.sqrt(np.mean(depth_err ** 2))), "m"),

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hullslam.trajectory import Trajectory
+
 
 @dataclass(frozen=True)
 class Metric:
@@ -59,6 +61,33 @@ def heading_error_build_up(yaw_est: np.ndarray, yaw_gt: np.ndarray) -> float:
     if abs(true_change) < 1e-9:
         return float("nan")
     return 100.0 * abs(est_change - true_change) / abs(true_change)
+
+
+def trajectory_errors(est: Trajectory, gt: Trajectory) -> dict[str, Metric]:
+    """Accuracy of a plate-frame estimate against the truth at the same stamps.
+
+    Positions are compared in the plate (x, y); z is the height above the hull. Heading errors
+    are signed (estimate - truth) at the end and absolute at worst; the heading error build-up
+    is a % of the true heading change, so it is only given (else null) when the truth turns by
+    at least 5 deg. The midway error build-up is at half the true distance.
+    """
+    e, g = est.position[:, :2], gt.position[:, :2]
+    rmse, worst = ate(e, g)
+    true_distance = float(path_length(g)[-1])
+    mid = index_at_distance(g, 0.5 * true_distance)
+    heading = np.rad2deg(np.angle(np.exp(1j * (est.yaw - gt.yaw))))
+    turned = abs(np.unwrap(gt.yaw)[-1] - np.unwrap(gt.yaw)[0]) >= np.deg2rad(5.0)
+    return {
+        "distance_true_m": Metric(true_distance, "m"),
+        "ate_rmse_m": Metric(rmse, "m"),
+        "ate_max_m": Metric(worst, "m"),
+        "ebu_final_pct": Metric(error_build_up(e, g), "%"),
+        "ebu_midway_pct": Metric(error_build_up(e, g, mid) if mid else None, "%"),
+        "heading_error_final_deg": Metric(float(heading[-1]), "deg"),
+        "heading_error_max_deg": Metric(float(np.max(np.abs(heading))), "deg"),
+        "heading_ebu_pct": Metric(heading_error_build_up(est.yaw, gt.yaw) if turned else None,
+                                  "%"),
+    }
 
 
 def timing_summary(time_ms: np.ndarray, prefix: str) -> dict[str, Metric]:

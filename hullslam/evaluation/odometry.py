@@ -6,12 +6,9 @@ import numpy as np
 
 from hullslam.evaluation.metrics import (
     Metric,
-    ate,
-    error_build_up,
-    heading_error_build_up,
-    index_at_distance,
     path_length,
     timing_summary,
+    trajectory_errors,
 )
 from hullslam.frontend.sonar_odometry import SonarOdometryResult
 from hullslam.io.recording import Recording
@@ -45,26 +42,11 @@ def odometry_metrics(result: SonarOdometryResult, rec: Recording) -> dict[str, M
     est = result.trajectory
     if rec.groundtruth is not None:
         gt = rec.groundtruth.at(est.t)
-        true_distance = float(path_length(gt.position)[-1])
-        rmse, worst = ate(est.position, gt.position)
-        metrics.update({
-            "distance_true_m": Metric(true_distance, "m"),
-            "ebu_final_pct": Metric(error_build_up(est.position, gt.position), "%"),
-            "ate_rmse_m": Metric(rmse, "m"),
-            "ate_max_m": Metric(worst, "m"),
-            "distance_error_pct": Metric(
-                100.0 * abs(metrics["distance_est_m"].value - true_distance) / true_distance
-                if true_distance > 0 else float("nan"), "%"),
-        })
-        mid = index_at_distance(gt.position, true_distance / 2)
-        if mid is not None and mid > 0:
-            metrics["ebu_midway_pct"] = Metric(error_build_up(est.position, gt.position, mid),
-                                               "%")
-        true_turn = float(np.abs(np.unwrap(gt.yaw)[-1] - np.unwrap(gt.yaw)[0]))
-        if true_turn > np.deg2rad(5.0):
-            metrics["heading_ebu_pct"] = Metric(heading_error_build_up(est.yaw, gt.yaw), "%")
-        metrics["heading_error_final_deg"] = Metric(
-            float(np.rad2deg(np.angle(np.exp(1j * (est.yaw[-1] - gt.yaw[-1]))))), "deg")
+        metrics.update(trajectory_errors(est, gt))
+        true_distance = metrics["distance_true_m"].value
+        metrics["distance_error_pct"] = Metric(
+            100.0 * abs(metrics["distance_est_m"].value - true_distance) / true_distance
+            if true_distance > 0 else float("nan"), "%")
         wheels = wheel_distance(rec, float(est.t[-1]))
         if wheels is not None and true_distance > 0:
             metrics["wheel_distance_m"] = Metric(wheels, "m")
