@@ -11,11 +11,12 @@ from hullslam import HullSlamError
 from hullslam.config.schema import HullConfig
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.io import RecordingWriter, open_recording
-from hullslam.io.recording import HullFile
+from hullslam.io.recording import HullFile, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.trajectory import Trajectory, planar_quat
 
 GEOMETRY = SonarGeometry(n_beams=32, n_range_bins=48)
+ROBOT = RobotFile(arm_m=0.7, track_m=0.85, wheel_radius_m=0.08)
 
 
 def _write(out: Path, n_frames: int = 4) -> dict:
@@ -39,6 +40,7 @@ def _write(out: Path, n_frames: int = 4) -> dict:
         writer.write_groundtruth(gt)
         writer.write_hull(HullFile(hull=HullConfig()))
         writer.write_objects([])
+        writer.write_robot(ROBOT)
         writer.commit()
     return {"images": images, "wheels": wheels, "imu": imu, "depth": depth, "gt": gt}
 
@@ -55,6 +57,7 @@ def test_round_trip(tmp_path):
     np.testing.assert_allclose(rec.groundtruth.position, data["gt"].position)
     np.testing.assert_allclose(rec.groundtruth.yaw, 0.1 * data["gt"].t, atol=1e-9)
     assert rec.hull.hull == HullConfig() and rec.objects == ()
+    assert rec.robot == ROBOT and rec.robot.robot().track_m == 0.85
     assert rec.notes == ()
 
 
@@ -131,11 +134,18 @@ def test_sonar_yaml_unknown_key(tmp_path):
 def test_optional_files_are_optional(tmp_path):
     _write(tmp_path / "rec")
     for name in ("wheels.csv", "imu.csv", "depth.csv", "groundtruth.csv", "hull.yaml",
-                 "objects.yaml"):
+                 "objects.yaml", "robot.yaml"):
         (tmp_path / "rec" / name).unlink()
     rec = open_recording(tmp_path / "rec")
-    assert rec.wheels is None and rec.groundtruth is None
-    assert len(rec.notes) == 6 and any("wheels.csv" in n for n in rec.notes)
+    assert rec.wheels is None and rec.groundtruth is None and rec.robot is None
+    assert len(rec.notes) == 7 and any("wheels.csv" in n for n in rec.notes)
+
+
+def test_robot_yaml_errors_name_the_field(tmp_path):
+    _write(tmp_path / "rec")
+    (tmp_path / "rec" / "robot.yaml").write_text("arm_m: 0.7\nsensors: {depth: {lever_z_m: 9}}\n")
+    with pytest.raises(HullSlamError, match=r"robot.yaml: sensors.depth.lever_z_m"):
+        open_recording(tmp_path / "rec")
 
 
 def test_foreign_recording_with_real_pings(oculus_rec):

@@ -5,7 +5,7 @@ exported by users from real robots, read by everything downstream.
 REC/
   sonar.yaml  frames.csv  frames/NNNNNN.png         required
   wheels.csv  imu.csv  depth.csv  groundtruth.csv   optional
-  hull.yaml  objects.yaml  truth/                   optional
+  hull.yaml  objects.yaml  robot.yaml  truth/       optional
 ```
 
 Reading validates: a missing frame file, an image of the wrong shape, non-monotonic time, NaN
@@ -25,7 +25,7 @@ from pydantic import Field, model_validator
 
 from hullslam import HullSlamError
 from hullslam.config.base import StrictModel, read_yaml, validate
-from hullslam.config.schema import HullConfig
+from hullslam.config.schema import HullConfig, RobotConfig, SensorsConfig
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.hull.objects import HullObject, read_objects_yaml, write_objects_yaml
 from hullslam.hull.surface import Hull
@@ -105,6 +105,30 @@ class HullFile(StrictModel):
         return s, g
 
 
+class RobotFile(StrictModel):
+    """robot.yaml: the robot's calibration, what a user knows from its drawings and datasheets.
+
+    The tricycle geometry (m) and the sensors' specifications: encoder resolution and noise,
+    IMU noise densities and bias stability, the depth sensor's accuracy and its lever arm in the
+    body frame. Without it the schema defaults are assumed (and a note says so).
+    """
+
+    arm_m: float = Field(0.8, gt=0.1, le=3)  # front wheel to the rear-axle centre
+    track_m: float = Field(0.9, gt=0.1, le=3)  # distance between the rear wheels
+    wheel_radius_m: float = Field(0.1, gt=0.01, le=1)
+    sensors: SensorsConfig = SensorsConfig()
+
+    @classmethod
+    def from_config(cls, robot: RobotConfig, sensors: SensorsConfig) -> RobotFile:
+        return cls(arm_m=robot.arm_m, track_m=robot.track_m,
+                   wheel_radius_m=robot.wheel_radius_m, sensors=sensors)
+
+    def robot(self) -> RobotConfig:
+        """The geometry as a RobotConfig (path-follower fields at their defaults)."""
+        return RobotConfig(arm_m=self.arm_m, track_m=self.track_m,
+                           wheel_radius_m=self.wheel_radius_m)
+
+
 @dataclass(frozen=True)
 class Recording:
     """A validated recording folder. Frames are loaded on demand with :meth:`frame`."""
@@ -120,6 +144,7 @@ class Recording:
     groundtruth: Trajectory | None = None
     hull: HullFile | None = None
     objects: tuple[HullObject, ...] | None = None
+    robot: RobotFile | None = None
     notes: tuple[str, ...] = field(default=())  # one line per optional part that is missing
 
     def __len__(self) -> int:
@@ -214,9 +239,15 @@ def open_recording(path: Path | str) -> Recording:
         objects = tuple(read_objects_yaml(p))
     else:
         notes.append("no objects.yaml: there is no a-priori map for loop closure")
+    robot = None
+    if (p := path / "robot.yaml").exists():
+        robot = validate(RobotFile, read_yaml(p), str(p))
+    else:
+        notes.append("no robot.yaml: the default robot geometry and sensor specifications "
+                     "(`hullslam config dump robot`, `... sensors`) are assumed")
 
     recording = Recording(path, geometry, index, table["t"], sonar.rate_hz, wheels, imu, depth,
-                          groundtruth, hull, objects, tuple(notes))
+                          groundtruth, hull, objects, robot, tuple(notes))
     recording.frame(0)  # the shape check, once up front
     return recording
 
@@ -293,6 +324,9 @@ class RecordingWriter(AtomicFolder):
 
     def write_hull(self, hull: HullFile) -> None:
         self._write_yaml("hull.yaml", hull.model_dump(mode="json"))
+
+    def write_robot(self, robot: RobotFile) -> None:
+        self._write_yaml("robot.yaml", robot.model_dump(mode="json"))
 
     def write_objects(self, objects: list[HullObject]) -> None:
         write_objects_yaml(self.tmp / "objects.yaml", objects)

@@ -13,7 +13,7 @@ from hullslam.config.base import dump_yaml
 from hullslam.config.schema import ScenarioConfig
 from hullslam.hull.objects import HullObject, build_objects
 from hullslam.hull.surface import Hull
-from hullslam.io.recording import HullFile, RecordingWriter
+from hullslam.io.recording import HullFile, RecordingWriter, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.appearance import Appearance
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
@@ -111,6 +111,7 @@ def simulate_recording(config: ScenarioConfig, out: Path | str,
         writer.write_groundtruth(mission.groundtruth())
         writer.write_hull(HullFile(hull=config.hull))
         writer.write_objects(mission.objects)
+        writer.write_robot(RobotFile.from_config(config.robot, config.sensors))
         ship = mission.ship_poses()
         writer.write_truth_table("ship_poses.csv", {
             "t": ship.t, "x": ship.position[:, 0], "y": ship.position[:, 1],
