@@ -20,6 +20,7 @@ QUIET_IMU = {"gyro_noise_deg_s_rthz": 0.0, "gyro_bias_stability_deg_h": 0.0,
              "accel_noise_ug_rthz": 0.0, "accel_bias_stability_ug": 0.0,
              "attitude_noise_deg": 0.0}
 CALM = {"steer_wiggle_deg": 0.0, "speed_wiggle_frac": 0.0}
+NO_CREEP = {"creep": {"mean_pct": 0.0, "sd_pct": 0.0, "walk_pct": 0.0}}
 
 
 def scenario(**sections) -> ScenarioConfig:
@@ -47,7 +48,7 @@ def rng(seed: int = 0) -> np.random.Generator:
 
 # --- wheels --------------------------------------------------------------------------------
 def test_encoder_speeds_are_quantised_and_lose_no_distance():
-    cfg = scenario(mission={"type": "straight", "length_m": 2.0}, robot=CALM,
+    cfg = scenario(mission={"type": "straight", "length_m": 2.0}, robot=CALM, world=NO_CREEP,
                    sensors={"wheels": {"speed_noise_mps": 0.0, "steer_noise_deg": 0.0}})
     m = straight_motion(cfg)
     wheels, failures = simulate_wheels(m, cfg, rng())
@@ -65,7 +66,7 @@ def test_encoder_speeds_are_quantised_and_lose_no_distance():
 
 
 def test_encoders_see_the_wheels_during_slip():
-    cfg = scenario(mission={"type": "straight", "length_m": 3.0}, robot=CALM,
+    cfg = scenario(mission={"type": "straight", "length_m": 3.0}, robot=CALM, world=NO_CREEP,
                    events={"slip": [{"t_start_s": 10.0, "t_end_s": 20.0,
                                      "robot_speed_factor": 0.2}]})
     m = straight_motion(cfg)
@@ -73,6 +74,25 @@ def test_encoders_see_the_wheels_during_slip():
     inside = (wheels.t > 11.0) & (wheels.t < 19.0)
     assert np.mean(wheels.v_front[inside]) == pytest.approx(0.14, abs=0.003)
     assert np.mean(m.at(wheels.t[inside]).speed) == pytest.approx(0.2 * 0.14)
+
+
+def test_creep_makes_every_wheel_over_read():
+    """A constant creep scales each wheel's counted distance; the default (6 +- 1 % per
+    wheel, slowly varying) makes even the minimum of the three read long, as in the thesis's
+    ideal-condition runs (4.8-8 %, Table 7-3), while the truth is unchanged."""
+    exact = scenario(mission={"type": "straight", "length_m": 3.0}, robot=CALM,
+                     world={"creep": {"mean_pct": 5.0, "sd_pct": 0.0, "walk_pct": 0.0}},
+                     sensors={"wheels": {"speed_noise_mps": 0.0}})
+    m = straight_motion(exact)
+    wheels, _ = simulate_wheels(m, exact, rng())
+    assert wheels.v_left.sum() / 20.0 == pytest.approx(1.05 * 3.0, abs=2e-3)
+    default = scenario(mission={"type": "straight", "length_m": 3.0}, robot=CALM)
+    over = []
+    for seed in range(20):
+        w, _ = simulate_wheels(m, default, rng(seed))
+        counted = np.array([w.v_front.sum(), w.v_left.sum(), w.v_right.sum()]) / 20.0
+        over.append(counted.min() / 3.0 - 1.0)
+    assert 0.035 < np.mean(over) < 0.06 and np.min(over) > 0.01
 
 
 def test_encoder_noise_statistics():

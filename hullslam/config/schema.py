@@ -96,6 +96,22 @@ class FoulingConfig(StrictModel):
     cleaned_factor: float = Field(0.55, ge=0, le=1.5)  # reflectivity multiplier once cleaned
 
 
+class CreepConfig(StrictModel):
+    """Wheel creep: how much more each wheel turns than the ground it covers, in %.
+
+    Rubber wheels pressed onto steel by magnets deform and micro-slip, so encoders over-read
+    even without slime: on the Pioneering Spirit, in the thesis's ideal conditions, the minimum
+    of the three encoders read 4.8-8.0 % long over 30 m (Table 7-3). Each wheel gets a mission
+    constant ~ N(mean_pct, sd_pct) plus a slow Gauss-Markov variation (walk_pct, time_s) as the
+    surface changes. Ground truth and the slip events are unaffected; only encoders see it.
+    """
+
+    mean_pct: float = Field(6.0, ge=-20, le=50)
+    sd_pct: float = Field(1.0, ge=0, le=20)
+    walk_pct: float = Field(1.0, ge=0, le=20)
+    time_s: float = Field(20.0, gt=0, le=1e5)
+
+
 class WorldConfig(StrictModel):
     """Objects on the hull. Weld lines are generated from the plate layout; the rest is listed."""
 
@@ -111,6 +127,7 @@ class WorldConfig(StrictModel):
     objects: list[ObjectConfig] = []
     fouling: FoulingConfig = FoulingConfig()
     slime_areas: list[SlimeAreaConfig] = []
+    creep: CreepConfig = CreepConfig()
 
 
 # --- sonar ---------------------------------------------------------------------------------

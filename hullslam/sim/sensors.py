@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hullslam.config.schema import ScenarioConfig
+from hullslam.config.schema import CreepConfig, ScenarioConfig
 from hullslam.hull.surface import Hull
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.robot import MotionTruth, gauss_markov
@@ -31,6 +31,15 @@ def sample_times(motion: MotionTruth, rate_hz: float) -> np.ndarray:
 
 
 # --- wheels --------------------------------------------------------------------------------
+def wheel_creep(n: int, dt_s: float, config: CreepConfig, rng: np.random.Generator
+                ) -> np.ndarray:
+    """Creep of the front, left and right wheels at n motion samples, shape (n, 3), as a
+    fraction (0.04 = the wheel turns 4 % more than the ground it covers)."""
+    constant = rng.normal(config.mean_pct, config.sd_pct, 3)
+    walk = gauss_markov(n, dt_s, config.walk_pct, config.time_s, rng, width=3)
+    return 0.01 * (constant[None, :] + walk)
+
+
 def simulate_wheels(
     motion: MotionTruth, config: ScenarioConfig, rng: np.random.Generator
 ) -> tuple[WheelSeries, list[dict[str, str | float]]]:
@@ -39,8 +48,9 @@ def simulate_wheels(
     Wheel speed at sample k = (encoder pulses counted over (t[k-1], t[k]]) * 2 pi r / ppr *
     rate + white noise ``speed_noise_mps``. Pulse counts are integer increments of the floor of
     the wheel's cumulative turning; the fractional remainder carries over, so no distance is
-    lost. The wheels turn as commanded (``motion.v_*``), slip or not. Steering: the true angle
-    quantised to ``steer_steps`` per turn, plus white noise ``steer_noise_deg``.
+    lost. The wheels turn as commanded (``motion.v_*``), slip or not, times (1 + creep) with
+    each wheel's creep from ``world.creep``. Steering: the true angle quantised to
+    ``steer_steps`` per turn, plus white noise ``steer_noise_deg``.
 
     Failures from ``events.encoder_failures`` over [t_start_s, t_end_s): ``stuck`` holds the
     last value before the failure, ``zero`` reads 0, ``dropout`` reads NaN.
@@ -52,10 +62,13 @@ def simulate_wheels(
     t = sample_times(motion, wc.rate_hz)
     pulse_m = 2.0 * math.pi * config.robot.wheel_radius_m / wc.pulses_per_rev
     dt_truth = np.diff(motion.t)
+    creep = wheel_creep(len(motion.t), float(dt_truth[0]) if len(dt_truth) else 1.0,
+                        config.world.creep, rng)
     columns: dict[str, np.ndarray] = {}
-    for name in ("v_front", "v_left", "v_right"):
+    for i, name in enumerate(("v_front", "v_left", "v_right")):
         # Wheel speeds are held over each motion step: the turned distance is piecewise linear.
-        turned_m = np.concatenate([[0.0], np.cumsum(getattr(motion, name)[:-1] * dt_truth)])
+        turning = getattr(motion, name)[:-1] * (1.0 + creep[:-1, i])
+        turned_m = np.concatenate([[0.0], np.cumsum(turning * dt_truth)])
         counts = np.floor(np.interp(t, motion.t, turned_m) / pulse_m)
         speed = np.diff(counts, prepend=counts[0]) * pulse_m * wc.rate_hz
         columns[name] = speed + rng.normal(0.0, wc.speed_noise_mps, len(t))
