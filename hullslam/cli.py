@@ -140,7 +140,8 @@ def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path |
               "(repeatable).")
 @click.pass_context
 def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, ...]) -> None:
-    """Run EXPERIMENT.yaml (dataset, front-ends, back-end) into a run folder."""
+    """Run EXPERIMENT.yaml (dataset, front-ends, back-end) into a run folder; with
+    ``backends:``, every back-end over the same data into RUN/runs/LABEL/, compared in RUN."""
     from hullslam.config import load_config
     from hullslam.config.experiment import ExperimentConfig
     from hullslam.pipeline import run_experiment
@@ -149,6 +150,51 @@ def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, .
     summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
                              base_dir=experiment.parent)
     click.echo(f"wrote {out}: {summary}")
+
+
+@main.command()
+@click.argument("sweep_file", metavar="SWEEP", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Sweep folder: made, or continued if it holds the same sweep.")
+@click.option("--scheduler", metavar="tcp://HOST:PORT", default=None,
+              help="Run on this Dask scheduler's workers (which must see --out and the "
+              "experiment's files at the same paths) instead of a local cluster.")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes of the local cluster (one thread each).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override an experiment value in every cell, after the grid (repeatable).")
+@click.pass_context
+def sweep(ctx: click.Context, sweep_file: Path, out: Path, scheduler: str | None, workers: int,
+          overrides: tuple[str, ...]) -> None:
+    """Run SWEEP.yaml (a base experiment x a grid of overrides x seeds) on Dask, then write
+    the aggregate table. Finished cells are kept: rerun the command to continue or to retry
+    failed cells. Exits with status 1 if a cell failed."""
+    from hullslam.sweep import load_sweep, run_sweep
+
+    plan = load_sweep(sweep_file, overrides)
+    result = run_sweep(plan, out, workers=workers, scheduler=scheduler,
+                       progress=_progress(ctx.obj["quiet"]))
+    for note in result.notes:
+        click.echo(f"note: {note}", err=True)
+    click.echo(f"wrote {out}: {result.summary()}")
+    if result.failed:
+        ctx.exit(1)
+
+
+@main.command()
+@click.argument("runs", nargs=-1, required=True,
+                type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder to write (must not exist or be empty).")
+def compare(runs: tuple[Path, ...], out: Path) -> None:
+    """Compare RUN folders side by side: comparison.md/.csv, plots, report.html."""
+    from hullslam.viz.compare import compare_to_folder
+
+    c = compare_to_folder(runs, out)
+    click.echo(f"wrote {out}: {len(c.runs)} runs ({', '.join(c.labels)}), "
+               f"{len(c.rows)} metrics")
+    for note in c.notes:
+        click.echo(f"note: {note}", err=True)
 
 
 @main.group()

@@ -29,14 +29,15 @@ from hullslam.trajectory import read_tum
 SCENARIO = {
     "name": "tiny_run",
     "seed": 3,
-    "world": {"bilge_keel": False},
+    # No wheel creep: the bounds below check the fusion against the encoder noise model alone.
+    "world": {"bilge_keel": False, "creep": {"mean_pct": 0.0, "sd_pct": 0.0, "walk_pct": 0.0}},
     "sonar": {"n_beams": 128, "n_range_bins": 256},
     "mission": {"type": "straight", "start": {"s_m": 100.0, "g_m": 6.0, "yaw_deg": 0.0},
                 "length_m": 1.5, "speed_mps": 0.2},
 }
 FAST_SONAR = {"sonar_odometry": {"width_px": 256}}  # the tiny fan needs no 1024 px grid
 RUN_FILES = ("config.yaml", "run.json", "trajectory_est.tum", "trajectory_gt.tum",
-             "metrics.json", "report.md", "plots/trajectory.png", "plots/error.png")
+             "metrics.json", "report.html", "plots/trajectory.png", "plots/error.png")
 
 
 def cli(*args: str):

@@ -14,13 +14,30 @@ the data), ``false`` (off) or left out (``null``: on when the back-end uses it a
 exist, with a note when the data are missing). So an experiment names only its back-end and
 gets that back-end's sensible inputs: iSAM2 fuses everything, ``odometry_only`` chains its
 ``source``, ``dead_reckoning`` builds its own wheel + gyro odometry from the raw streams.
+
+Several back-ends over one dataset: ``backends:`` instead of ``backend:``, a list of back-end
+mappings, each with an optional ``label`` (its run folder, RUN/runs/LABEL/; default: its name,
+with ``_2``, ``_3`` ... for repeats). The dataset is read or simulated once and every back-end
+gets the identical constraint stream (the subset of it that it uses), so they share one
+keyframe policy::
+
+    backends:
+      - {name: isam2}
+      - {name: isam2, label: isam2_batch, batch: true}
+      - {name: dead_reckoning}
+
+With several back-ends, a source switch set ``true`` must be used by at least one of them; each
+back-end takes the sources it uses (``hullslam.pipeline.backend_sources``).
 """
 
 from __future__ import annotations
 
+import functools
+import operator
 from pathlib import Path
+from typing import Annotated, Literal, get_args
 
-from pydantic import Field, model_validator
+from pydantic import Field, create_model, field_validator, model_serializer, model_validator
 
 from hullslam.config.backend import BackendConfig, Isam2Config
 from hullslam.config.base import StrictModel
@@ -80,8 +97,48 @@ class SourcesConfig(StrictModel):
         return self
 
 
+# A back-end's label is the name of its run folder (RUN/runs/LABEL/).
+LABEL_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+
+
+def _labelled(model: type[StrictModel]) -> type[StrictModel]:
+    """``model`` with an optional ``label``: one entry of ``backends:``."""
+    return create_model(f"Labelled{model.__name__}", __base__=model,
+                        __doc__=f"{model.__doc__}\n\nlabel: its run folder name.",
+                        label=(str | None, Field(None, max_length=64, pattern=LABEL_PATTERN)))
+
+
+# Every back-end model of the BackendConfig union, with a label; the same discriminator.
+LabelledBackendConfig = Annotated[
+    functools.reduce(operator.or_, map(_labelled, get_args(get_args(BackendConfig)[0]))),
+    Field(discriminator="name"),
+]
+
+
+class EvaluationConfig(StrictModel):
+    """What metrics.json reports besides the defaults (ATE from the known start pose, error
+    build-up midway and final, heading, RPE).
+
+    alignments: extra ATEs after a rigid least-squares fit, no scale (``se2``: about the plate
+    z; ``se3``: 3-D, as ``evo_ape -a``). rpe_segment_m: the true path length of the RPE
+    segments. ebu_at_m: distance markers for the error build-up (the thesis weld-line table
+    reports midway and final; e.g. ``[15, 30]``).
+    """
+
+    alignments: tuple[Literal["se2", "se3"], ...] = ()
+    rpe_segment_m: float = Field(1.0, gt=0, le=1000)
+    ebu_at_m: tuple[float, ...] = ()
+
+    @field_validator("ebu_at_m")
+    @classmethod
+    def _positive(cls, markers: tuple[float, ...]) -> tuple[float, ...]:
+        if any(d <= 0 for d in markers):
+            raise ValueError("distance markers must be positive (m)")
+        return markers
+
+
 class ExperimentConfig(StrictModel):
-    """One run: dataset -> front-ends -> back-end -> evaluation."""
+    """One run: dataset -> front-ends -> back-end(s) -> evaluation."""
 
     name: str = Field("experiment", min_length=1, max_length=100)
     # Seed of the simulation of a scenario dataset (null: the scenario's own seed); the
@@ -91,3 +148,56 @@ class ExperimentConfig(StrictModel):
     frontend: FrontendConfig = FrontendConfig()
     sources: SourcesConfig = SourcesConfig()
     backend: BackendConfig = Isam2Config()
+    # Several back-ends over the same dataset and constraint stream (instead of ``backend``);
+    # after validation every entry has its unique label.
+    backends: tuple[LabelledBackendConfig, ...] = ()
+    evaluation: EvaluationConfig = EvaluationConfig()
+
+    @field_validator("backends", mode="after")
+    @classmethod
+    def _labels_unique(cls, backends: tuple) -> tuple:
+        given: dict[str, int] = {}
+        for i, b in enumerate(backends):
+            if b.label is not None:
+                if b.label in given:
+                    raise ValueError(f"label '{b.label}' is given twice (entries {given[b.label]} "
+                                     f"and {i}); labels name the run folders, so they must be "
+                                     f"unique")
+                given[b.label] = i
+        taken, out = set(given), []
+        for b in backends:
+            label = b.label
+            if label is None:
+                label, n = b.name, 1
+                while label in taken:
+                    n += 1
+                    label = f"{b.name}_{n}"
+                taken.add(label)
+            out.append(b if b.label == label else b.model_copy(update={"label": label}))
+        for i, b in enumerate(out[1:], start=1):
+            if b.keyframes != out[0].keyframes:
+                raise ValueError(f"entry {i} ('{b.label}'): keyframes differ from entry 0's; "
+                                 f"the back-ends of one experiment share the keyframes (and so "
+                                 f"the constraint stream)")
+        return tuple(out)
+
+    @model_validator(mode="after")
+    def _one_backend_form(self) -> ExperimentConfig:
+        if self.backends and "backend" in self.model_fields_set:
+            raise ValueError("give either 'backend' (one back-end) or 'backends' (a list of "
+                             "back-ends run over the same data), not both")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _dump_one_form(self, handler):
+        """Dump only the form in use, so a saved config.yaml loads again."""
+        data = handler(self)
+        data.pop("backend" if self.backends else "backends", None)
+        return data
+
+    def per_backend(self) -> tuple[tuple[str, ExperimentConfig], ...]:
+        """(label, the single-back-end experiment) for each entry of ``backends`` (empty for
+        the single form); the experiment is the same apart from ``backend``."""
+        common = self.model_dump(exclude={"backend", "backends"})
+        return tuple((b.label, ExperimentConfig.model_validate(
+            {**common, "backend": b.model_dump(exclude={"label"})})) for b in self.backends)

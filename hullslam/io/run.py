@@ -2,19 +2,21 @@
 
 ```
 RUN/ config.yaml run.json trajectory_est.tum trajectory_gt.tum metrics.json
-     registrations.csv loop_candidates.csv plots/*.png report.md
+     registrations.csv loop_candidates.csv plots/*.png report.html
 ```
 """
 
 from __future__ import annotations
 
 import json
+import os
 import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
 
 from hullslam import __version__
+from hullslam.evaluation.metrics import peak_memory_mb
 from hullslam.io.atomic import AtomicFolder
 
 LIBRARIES = ("numpy", "scipy", "opencv-python-headless", "scikit-image", "gtsam", "pydantic")
@@ -40,11 +42,24 @@ def library_versions() -> dict[str, str]:
     return versions
 
 
+def machine_load() -> dict[str, float | int | None]:
+    """The 1-minute load average and the number of CPUs, to judge timings by."""
+    try:
+        load = round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):  # not on every platform
+        load = None
+    return {"load_average_1min": load, "cpu_count": os.cpu_count()}
+
+
 class RunWriter(AtomicFolder):
     """Writes a run folder; it appears only when :meth:`commit` is called (see AtomicFolder)."""
 
     def write_run_json(self, seed: int | None, timings_s: dict[str, float], **extra) -> None:
+        """run.json: versions, host, seed, stage timings (s), the process's peak memory so far
+        (MB, so call it last), the machine load the timings were measured under and ``extra``
+        fields."""
         info = {"hullslam": __version__, "git_commit": git_commit(),
                 "libraries": library_versions(), "python": platform.python_version(),
-                "host": platform.node(), "seed": seed, "stage_timings_s": timings_s, **extra}
+                "host": platform.node(), "seed": seed, "stage_timings_s": timings_s,
+                "peak_memory_mb": round(peak_memory_mb(), 1), **machine_load(), **extra}
         self.path("run.json").write_text(json.dumps(info, indent=1) + "\n")
