@@ -103,16 +103,17 @@ LABEL_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 
 def _labelled(model: type[StrictModel]) -> type[StrictModel]:
     """``model`` with an optional ``label``: one entry of ``backends:``."""
-    return create_model(f"Labelled{model.__name__}", __base__=model,
+    return create_model(f"Labelled{model.__name__}", __base__=model, __module__=__name__,
                         __doc__=f"{model.__doc__}\n\nlabel: its run folder name.",
                         label=(str | None, Field(None, max_length=64, pattern=LABEL_PATTERN)))
 
 
-# Every back-end model of the BackendConfig union, with a label; the same discriminator.
-LabelledBackendConfig = Annotated[
-    functools.reduce(operator.or_, map(_labelled, get_args(get_args(BackendConfig)[0]))),
-    Field(discriminator="name"),
-]
+# Every back-end model of the BackendConfig union, with a label; the same discriminator. The
+# models are module attributes, so configs pickle (Dask sends them to other processes).
+_LABELLED = tuple(map(_labelled, get_args(get_args(BackendConfig)[0])))
+globals().update({m.__name__: m for m in _LABELLED})
+LabelledBackendConfig = Annotated[functools.reduce(operator.or_, _LABELLED),
+                                  Field(discriminator="name")]
 
 
 class EvaluationConfig(StrictModel):

@@ -1,0 +1,533 @@
+"""``hullslam sweep``: one experiment over a grid of overrides and seeds, the cells run on Dask.
+
+```
+DIR/
+  sweep.json         what DIR was made from: the base experiment as written, the --set
+                     overrides, every cell id -> its overrides (a rerun must agree with it)
+  cells.csv          id, status (done | failed | pending), the grid values and seed, error
+  cells/<id>/        one run folder per cell (``hullslam run``), written by the worker
+  failed/<id>.json   a failed cell: its overrides, the error and the traceback
+  aggregate.csv      per group and metric: n, mean, std, worst (long format)
+  aggregate.md       the same as a table
+```
+
+A cell id is a slug of its overrides plus a hash of them (``name-isam2__n_f-2__seed-3__c0e48097``),
+so it names the same experiment on every rerun. Run folders appear atomically (``RunWriter``),
+so an existing ``cells/<id>/`` is complete and never recomputed: rerunning the same command after
+a kill continues where it stopped, and retries the failed cells. A rerun whose base experiment
+(as written), ``--set`` or cell overrides differ from sweep.json is refused; the files the
+experiment points to (scenario, recording) are not compared.
+
+Workers write their run folders themselves, so an external cluster (``--scheduler``) must see
+DIR and the experiment's files at the same paths (a shared filesystem). One sweep at a time per
+DIR: on an external cluster, cells already running when the sweep's process dies run to the
+end, so wait for them before rerunning.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import itertools
+import json
+import logging
+import math
+import os
+import platform
+import re
+import time
+import traceback
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from hullslam import HullSlamError
+from hullslam.config.base import load_config, parse_override, read_yaml, set_dotted, validate
+from hullslam.config.experiment import ExperimentConfig
+from hullslam.config.sweep import SweepConfig, overlaps
+from hullslam.evaluation.metrics import Metric, read_metrics
+from hullslam.pipeline import (
+    Progress,
+    check_experiment,  # run_experiment's start-up check
+    run_experiment,
+)
+
+# Direction of a metric for the "worst" column, by name: larger is better for these ...
+HIGHER_IS_BETTER = ("accepted", "precision", "recall", "f1", "inlier")
+# ... and these describe the run without a better or worse (counts, distances travelled).
+NO_DIRECTION = ("n_", "distance_")
+WORST_RULE = ("worst: the smallest value of a metric where larger is better (name contains "
+              f"{', '.join(HIGHER_IS_BETTER)}); none for metrics without a direction (name "
+              f"starts with {', '.join(NO_DIRECTION)}); else (errors, times, warning counts) "
+              "the value of largest magnitude, sign kept")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One experiment of a sweep."""
+
+    id: str
+    overrides: tuple[tuple[str, Any], ...]  # (dotted key, value): grid keys in file order, seed
+    data: dict[str, Any]  # the experiment as plain data: base < overrides < --set
+    config: ExperimentConfig  # ``data`` validated
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: every cell's experiment checked, nothing run yet."""
+
+    path: Path  # the sweep YAML
+    config: SweepConfig
+    base_path: Path  # the base experiment YAML, absolute; dataset paths resolve against it
+    base_data: dict[str, Any]  # the base experiment as written
+    cli_overrides: tuple[tuple[str, Any], ...]  # --set on the sweep command line
+    cells: tuple[Cell, ...]
+
+    @property
+    def group_keys(self) -> tuple[str, ...]:
+        """The grid keys: a group is the cells that share their values (all seeds)."""
+        return tuple(self.config.grid)
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """What a worker reports for a cell (its run folder is on disk when status is done)."""
+
+    id: str
+    status: str  # "done", "failed", or "skipped" (the folder was already there)
+    seconds: float
+    summary: str = ""  # run_experiment's one-line summary
+    error: str = ""  # one line
+    traceback: str = ""
+    host: str = ""  # host:pid of the worker process
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Counts of a sweep invocation; the tables are in ``out``."""
+
+    out: Path
+    total: int
+    done: int  # run now
+    failed: int  # failed now (records in out/failed/)
+    skipped: int  # complete before this invocation
+    notes: tuple[str, ...] = ()
+
+    def summary(self) -> str:
+        text = (f"{self.total} cells: {self.done} done, {self.failed} failed, {self.skipped} "
+                f"skipped (already done); {self.out / 'aggregate.md'}")
+        if self.failed:
+            text += f"; errors in {self.out / 'failed'}"
+        return text
+
+
+# --- planning ------------------------------------------------------------------------------
+def load_sweep(path: Path | str, overrides: Iterable[str] = ()) -> Sweep:
+    """Read a sweep YAML and validate every cell's experiment before anything runs.
+
+    overrides: ``key=value`` texts (``--set``) applied to every cell after its grid values.
+    Raises HullSlamError naming the file, the cell and the key for a bad grid key or value, a
+    source a cell's back-end would drop, or a ``--set`` that would overwrite a grid key.
+    """
+    path = Path(path)
+    config = load_config(SweepConfig, path)
+    base_path = (path.parent / config.base).resolve()
+    base_data = read_yaml(base_path)
+    if not isinstance(base_data, dict):
+        raise HullSlamError(f"{base_path}: expected an experiment mapping at the top level")
+    cli = tuple(parse_override(text) for text in overrides)
+    swept = [*config.grid, *(["seed"] if config.seeds is not None else [])]
+    for key, _ in cli:
+        clash = next((k for k in swept if overlaps(key, k)), None)
+        if clash is not None:
+            raise HullSlamError(f"--set {key}: {path} sweeps {clash}; a --set would give every "
+                                f"cell the same value (remove it from one of them)")
+    axes = [[(key, v) for v in values] for key, values in config.grid.items()]
+    seeds = config.seed_values()
+    if seeds is not None:
+        axes.append([("seed", s) for s in seeds])
+    cells = []
+    for combo in itertools.product(*axes):
+        cell_name = " ".join(f"{k}={_text(v)}" for k, v in combo) or "base"
+        data = copy.deepcopy(base_data)
+        for key, value in combo:
+            _check_sections(data, key, f"{path}: grid {key}")
+            set_dotted(data, key, value)
+        for key, value in cli:
+            set_dotted(data, key, value)
+        where = f"{path}: cell {cell_name}"
+        cfg = validate(ExperimentConfig, data, where)
+        try:
+            check_experiment(cfg)
+        except HullSlamError as exc:
+            raise HullSlamError(f"{where}: {exc}") from None
+        cells.append(Cell(cell_id(combo), tuple(combo), data, cfg))
+    return Sweep(path, config, base_path, base_data, cli, tuple(cells))
+
+
+def cell_id(overrides: Iterable[tuple[str, Any]]) -> str:
+    """A readable, stable folder name: ``<last key part>-<value>`` per override, then a hash.
+
+    Both are taken in key order (seed last), so the id depends only on the overrides, not on
+    the order of the grid in the file; the hash keeps ids unique when slugs are cut or alike.
+    """
+    items = sorted(overrides, key=lambda kv: (kv[0] == "seed", kv[0]))
+    slug = "__".join(f"{k.rsplit('.', 1)[-1]}-{_slug(v)}" for k, v in items)[:80] or "base"
+    digest = hashlib.sha1(_canonical(dict(items)).encode()).hexdigest()[:8]
+    return f"{slug.rstrip('_-')}__{digest}"
+
+
+def _text(value: Any) -> str:
+    return value if isinstance(value, str) else json.dumps(value, sort_keys=True, default=str)
+
+
+def _slug(value: Any) -> str:
+    return re.sub(r"[^A-Za-z0-9._+]+", "-", _text(value)).strip("-") or "x"
+
+
+def _canonical(data: Any) -> str:
+    return json.dumps(data, sort_keys=True, default=str)
+
+
+def _plain(data: Any) -> Any:
+    """JSON-compatible data as it reads back from sweep.json (tuples become lists, ...)."""
+    return json.loads(json.dumps(data, default=str))
+
+
+def _check_sections(data: dict[str, Any], key: str, where: str) -> None:
+    """Every level above a dotted key must be a section (or absent) to be set."""
+    node: Any = data
+    for part in key.split(".")[:-1]:
+        node = node.get(part) if isinstance(node, dict) else None
+        if node is not None and not isinstance(node, dict):
+            raise HullSlamError(f"{where}: '{part}' is a value in the base experiment, not a "
+                                "section")
+
+
+# --- running -------------------------------------------------------------------------------
+def run_cell(data: dict[str, Any], out: str, base_dir: str) -> CellResult:
+    """Run one cell's experiment (``data``, an ExperimentConfig as plain data, validated here)
+    into the run folder ``out``, in a Dask worker process.
+
+    A pure function of its arguments, which are plain data so that they travel to any worker
+    as they are (a pickled pydantic model would carry its classes by value). It does not raise
+    for a failing experiment: the error and its traceback come back in the result, so one bad
+    cell does not stop a sweep. An existing ``out`` is complete (run folders appear
+    atomically) and is left alone.
+    """
+    t0 = time.perf_counter()
+    host = f"{platform.node()}:{os.getpid()}"
+    name = Path(out).name
+    if Path(out).exists():
+        return CellResult(name, "skipped", 0.0, host=host)
+    try:
+        config = validate(ExperimentConfig, data, out)
+        summary = run_experiment(config, out, base_dir=base_dir)
+    except Exception as exc:  # noqa: BLE001 (any failure of a cell is recorded, not raised)
+        error = str(exc) if isinstance(exc, HullSlamError) else f"{type(exc).__name__}: {exc}"
+        return CellResult(name, "failed", time.perf_counter() - t0, error=error,
+                          traceback=traceback.format_exc(), host=host)
+    return CellResult(name, "done", time.perf_counter() - t0, summary=summary, host=host)
+
+
+def check_address(scheduler: str) -> None:
+    """Raise HullSlamError unless ``scheduler`` reads as a Dask address (tcp://HOST:PORT)."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        parse_host_port(parse_address(scheduler)[1])
+    except ValueError as exc:
+        raise HullSlamError(f"--scheduler {scheduler}: {exc}; expected tcp://HOST:PORT") \
+            from None
+
+
+@contextmanager
+def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator[Any]:
+    """A ``distributed.Client``: connected to ``scheduler`` (tcp://HOST:PORT), or to a
+    ``LocalCluster`` of ``workers`` processes with one thread each on the loopback interface
+    (closed on exit; OpenCV also limited to one thread, as OMP/MKL/OpenBLAS are by Dask; its
+    dashboard on a free port, as several clusters may share a machine).
+
+    The local cluster logs errors only: its nanny warns when a worker takes more than 4 s to
+    exit after the work is done, which a loaded machine often does after importing hullslam.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        check_address(scheduler)
+        try:
+            client = Client(scheduler, timeout="20s", set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise HullSlamError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        with client:
+            yield client
+        return
+    if workers < 1:
+        raise HullSlamError(f"--workers {workers}: need at least one worker")
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      host="127.0.0.1", dashboard_address=":0",
+                      env={"OPENCV_FOR_THREADS_NUM": "1"},
+                      silence_logs=logging.ERROR) as cluster, \
+            Client(cluster, set_as_default=False) as client:
+        yield client
+
+
+def run_sweep(sweep: Sweep, out: Path | str, workers: int = 1, scheduler: str | None = None,
+              progress: Progress = lambda it, total, label: it) -> SweepResult:
+    """Run the cells of ``sweep`` that ``out`` does not hold yet, then aggregate all of them.
+
+    Args:
+        sweep: from :func:`load_sweep`.
+        out: the sweep folder; made, or continued when it holds the same sweep.
+        workers: processes of the embedded LocalCluster (ignored with ``scheduler``).
+        scheduler: address of a running Dask scheduler to use instead.
+        progress: wraps the stream of finished cells (``progress(iterable, total, label)``).
+
+    Raises HullSlamError when ``out`` holds something else: a folder that is no sweep, or a
+    sweep whose base experiment, ``--set`` or cell overrides differ from these.
+    """
+    out = Path(out).resolve()
+    if scheduler is not None:
+        check_address(scheduler)
+    known = _check_out(sweep, out)
+    record = {"name": sweep.config.name, "sweep_file": str(sweep.path.resolve()),
+              "base_file": str(sweep.base_path), "base": _plain(sweep.base_data),
+              "set": _plain(dict(sweep.cli_overrides)),
+              "cells": known | {c.id: _plain(dict(c.overrides)) for c in sweep.cells}}
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "sweep.json", json.dumps(record, indent=1) + "\n")
+    cells_dir = out / "cells"
+    todo = [c for c in sweep.cells if not (cells_dir / c.id).is_dir()]
+    skipped = len(sweep.cells) - len(todo)
+    _write_cells_csv(sweep, out)
+    counts = {"done": 0, "failed": 0, "skipped": 0}
+    if todo:
+        from distributed import as_completed
+
+        cells_dir.mkdir(exist_ok=True)
+        with dask_client(workers, scheduler) as client:
+            futures = {client.submit(run_cell, c.data, str(cells_dir / c.id),
+                                     str(sweep.base_path.parent), pure=False): c for c in todo}
+            for future in progress(as_completed(list(futures), loop=client.loop), len(futures),
+                                   "cells"):
+                cell = futures[future]
+                result = _result_of(future, cell)
+                _record(out, cell, result)
+                counts[result.status] += 1
+    notes = write_aggregate(sweep, out)
+    _write_cells_csv(sweep, out)
+    return SweepResult(out, len(sweep.cells), counts["done"], counts["failed"],
+                       skipped + counts["skipped"], tuple(notes))
+
+
+def _check_out(sweep: Sweep, out: Path) -> dict[str, Any]:
+    """The cells already recorded in ``out``; raises when ``out`` holds anything else."""
+    index = out / "sweep.json"
+    if not index.is_file():
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise HullSlamError(f"{out}: exists and holds no sweep.json; choose another --out "
+                                "or remove it")
+        return {}
+    try:
+        previous = json.loads(index.read_text())
+        base, sets, cells = previous["base"], previous["set"], previous["cells"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise HullSlamError(f"{index}: unreadable sweep record ({exc})") from None
+    advice = "rerun with what made it, or use another --out"
+    changed = _differences(base, _plain(sweep.base_data))
+    if changed:
+        raise HullSlamError(f"{out} was made from another base experiment ({sweep.base_path}: "
+                            f"{', '.join(changed)} changed); {advice}")
+    changed = _differences(sets, _plain(dict(sweep.cli_overrides)))
+    if changed:
+        raise HullSlamError(f"{out} was made with other --set overrides ({', '.join(changed)});"
+                            f" {advice}")
+    for cell in sweep.cells:
+        before = cells.get(cell.id)
+        if before is not None and before != _plain(dict(cell.overrides)):
+            raise HullSlamError(f"{out}: cell {cell.id} was {_canonical(before)}, this sweep "
+                                f"makes it {_canonical(dict(cell.overrides))}; {advice}")
+    return cells
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted keys at which two plain data trees differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        keys = list(a) + [k for k in b if k not in a]
+        return [d for k in keys
+                for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
+    return [] if a == b else [prefix.rstrip(".") or "<root>"]
+
+
+def _result_of(future: Any, cell: Cell) -> CellResult:
+    """The worker's result; a worker that died or a lost task makes a failed result."""
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 (KilledWorker, CancelledError, unpickling errors)
+        return CellResult(cell.id, "failed", 0.0,
+                          error=f"the task did not finish: {type(exc).__name__}: {exc}",
+                          traceback="".join(traceback.format_exception(exc)))
+
+
+def _record(out: Path, cell: Cell, result: CellResult) -> None:
+    """Write (failed) or clear (done) out/failed/<id>.json."""
+    path = out / "failed" / f"{cell.id}.json"
+    if result.status == "failed":
+        path.parent.mkdir(exist_ok=True)
+        info = {"id": cell.id, "overrides": _plain(dict(cell.overrides)), "error": result.error,
+                "host": result.host, "seconds": round(result.seconds, 3),
+                "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "traceback": result.traceback}
+        write_atomic(path, json.dumps(info, indent=1) + "\n")
+    elif result.status == "done":
+        path.unlink(missing_ok=True)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write a file under a temporary name and rename it into place."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _csv(header: list[str], rows: list[list[Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def _status(out: Path, cell: Cell) -> tuple[str, str]:
+    """(done | failed | pending, error) of a cell from the files in ``out``."""
+    if (out / "cells" / cell.id).is_dir():
+        return "done", ""
+    failed = out / "failed" / f"{cell.id}.json"
+    if failed.is_file():
+        return "failed", json.loads(failed.read_text()).get("error", "")
+    return "pending", ""
+
+
+def _write_cells_csv(sweep: Sweep, out: Path) -> None:
+    swept = [*sweep.group_keys, *(["seed"] if sweep.config.seeds is not None else [])]
+    rows = []
+    for cell in sweep.cells:
+        values = dict(cell.overrides)
+        status, error = _status(out, cell)
+        rows.append([cell.id, status, *(_text(values[k]) for k in swept), error])
+    write_atomic(out / "cells.csv", _csv(["id", "status", *swept, "error"], rows))
+
+
+# --- aggregation ---------------------------------------------------------------------------
+def cell_metrics(folder: Path) -> list[tuple[str, dict[str, Metric]]]:
+    """(label, metrics) of each run in a cell's run folder: ``runs/<label>/metrics.json`` of an
+    experiment over several back-ends, else the folder's own ``metrics.json`` (label "-")."""
+    runs = sorted(folder.glob("runs/*/metrics.json"))
+    if runs:
+        return [(p.parent.name, read_metrics(p)) for p in runs]
+    if (folder / "metrics.json").is_file():
+        return [("-", read_metrics(folder / "metrics.json"))]
+    return []
+
+
+def worst_of(name: str, values: list[float]) -> float | None:
+    """The worst of a metric's values (see WORST_RULE)."""
+    if name.startswith(NO_DIRECTION):
+        return None
+    if any(word in name for word in HIGHER_IS_BETTER):
+        return min(values)
+    return max(values, key=abs)
+
+
+@dataclass(frozen=True)
+class AggregateRow:
+    """One metric of one group: the cells sharing their grid values and run label."""
+
+    group: tuple[str, ...]  # the grid values (as text), in grid order
+    run: str  # the sub-run label, "-" for a single-back-end cell
+    metric: str
+    unit: str
+    n: int  # cells with a value
+    mean: float
+    std: float | None  # sample standard deviation (ddof 1), None for n = 1
+    worst: float | None
+
+
+def aggregate(sweep: Sweep, out: Path) -> tuple[list[AggregateRow], list[str]]:
+    """The aggregate table over the finished cells in ``out``, and notes on what is missing."""
+    notes = []
+    values: dict[tuple[tuple[str, ...], str], dict[str, list[float]]] = {}
+    units: dict[str, str] = {}
+    for cell in sweep.cells:
+        folder = out / "cells" / cell.id
+        if not folder.is_dir():
+            continue
+        runs = cell_metrics(folder)
+        if not runs:
+            notes.append(f"{folder}: no metrics.json nor runs/*/metrics.json")
+        overrides = dict(cell.overrides)
+        group = tuple(_text(overrides[k]) for k in sweep.group_keys)
+        for label, metrics in runs:
+            table = values.setdefault((group, label), {})
+            for name, m in metrics.items():
+                if isinstance(m.value, bool) or not isinstance(m.value, int | float) or \
+                        not math.isfinite(m.value):
+                    continue
+                units.setdefault(name, m.unit)
+                table.setdefault(name, []).append(float(m.value))
+    metric_order = list(units)
+    rows = []
+    for name in metric_order:
+        for (group, label), table in values.items():
+            v = table.get(name)
+            if not v:
+                continue
+            mean = sum(v) / len(v)
+            std = (math.sqrt(sum((x - mean) ** 2 for x in v) / (len(v) - 1))
+                   if len(v) > 1 else None)
+            rows.append(AggregateRow(group, label, name, units[name], len(v), mean, std,
+                                     worst_of(name, v)))
+    return rows, notes
+
+
+def write_aggregate(sweep: Sweep, out: Path) -> list[str]:
+    """aggregate.csv and aggregate.md in ``out``; returns notes on cells without metrics."""
+    rows, notes = aggregate(sweep, out)
+    keys = list(sweep.group_keys)
+    header = ["metric", "unit", *keys, "run", "n", "mean", "std", "worst"]
+
+    def number(x: float | None, fmt: str) -> str:
+        return "" if x is None else format(x, fmt)
+
+    write_atomic(out / "aggregate.csv", _csv(header, [
+        [r.metric, r.unit, *r.group, r.run, r.n, number(r.mean, ".9g"), number(r.std, ".9g"),
+         number(r.worst, ".9g")] for r in rows]))
+    statuses = [_status(out, c)[0] for c in sweep.cells]
+    grid = [f"`{k}` in {_text(v)}" for k, v in sweep.config.grid.items()]
+    seeds = sweep.config.seed_values()
+    if seeds is not None:
+        grid.append(f"{len(seeds)} seeds {_text(seeds) if len(seeds) <= 10 else ''}".strip())
+    lines = [f"# {sweep.config.name}: aggregate", "",
+             f"Base experiment `{sweep.base_path.name}`; {len(sweep.cells)} cells: "
+             f"{statuses.count('done')} done, {statuses.count('failed')} failed, "
+             f"{statuses.count('pending')} pending. Grid: {'; '.join(grid) or 'none'}.",
+             "",
+             "Per group (the grid values and the run label): n = cells with a value, mean, "
+             f"sample std (ddof 1); {WORST_RULE}.", ""]
+    show_run = any(r.run != "-" for r in rows)
+    cols = ["metric", "unit", *keys, *(["run"] if show_run else []), "n", "mean", "std",
+            "worst"]
+    lines += ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+    for r in rows:
+        cells = [r.metric, r.unit, *r.group, *([r.run] if show_run else []), str(r.n),
+                 number(r.mean, ".4g"), number(r.std, ".3g"), number(r.worst, ".4g")]
+        lines.append("| " + " | ".join(cells) + " |")
+    if not rows:
+        lines.append("| (no finished cells yet) |" + " |" * (len(cols) - 1))
+    write_atomic(out / "aggregate.md", "\n".join(lines) + "\n")
+    return notes
