@@ -14,3 +14,6 @@ backends:
   - {name: odometry_only, source: sonar, label: sonar_only}
   - {name: odometry_only, source: wheels, label: wheels_only}
   - {name: dead_reckoning}                                 # the current system (eq. 7-1)
+# Besides the defaults (ATE from the known start pose, error build-up midway and final, RPE per
+# metre, heading): the SE(3)-aligned ATE (= evo_ape -a) and the error build-up at 2.5 m.
+evaluation: {alignments: [se3], ebu_at_m: [2.5]}
