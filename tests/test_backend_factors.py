@@ -53,17 +53,59 @@ def test_depth_jacobian(where):
 @pytest.mark.parametrize("where", POSES)
 def test_hull_surface_jacobian(where):
     T = POSES[where]
-    err, J = factors.hull_surface_error(T, HULL)
+    err, J, _ = factors.hull_surface_error(T, HULL)
     num = numerical(lambda P: factors.hull_surface_error(P, HULL)[0], T)
     np.testing.assert_allclose(J, num, atol=1e-6)
 
 
+def test_depth_bias_jacobians():
+    T, lever = POSES["bilge"], np.array([0.3, -0.2, 0.15])
+    err, J, Jb = factors.depth_bias_error(T, 0.07, lever, 4.0)
+    assert err[0] == pytest.approx(-(T[:3, 3] + T[:3, :3] @ lever)[2] + 0.07 - 4.0)
+    np.testing.assert_allclose(J, numerical(
+        lambda P: factors.depth_bias_error(P, 0.07, lever, 4.0)[0], T), atol=1e-7)
+    num_b = (factors.depth_bias_error(T, 0.07 + EPS, lever, 4.0)[0]
+             - factors.depth_bias_error(T, 0.07 - EPS, lever, 4.0)[0]) / (2 * EPS)
+    np.testing.assert_allclose(Jb, num_b[None, :], atol=1e-7)
+
+
 def test_hull_surface_error_is_zero_on_the_hull_and_measures_height():
     for g in (3.0, 11.0, 25.0):
-        err, _ = factors.hull_surface_error(hull_pose(100.0, g, 0.3), HULL)
+        err, _, _ = factors.hull_surface_error(hull_pose(100.0, g, 0.3), HULL)
         np.testing.assert_allclose(err, 0.0, atol=1e-12)
-    err, _ = factors.hull_surface_error(hull_pose(100.0, 5.0, 0.3, lift=0.1), HULL)
+    err, _, _ = factors.hull_surface_error(hull_pose(100.0, 5.0, 0.3, lift=0.1), HULL)
     assert err[0] == pytest.approx(0.1)
+
+
+def test_hull_patch_matches_the_chart_and_is_left_at_region_ends():
+    """The cached region (plane or bilge cylinder) gives Hull.chart's height and normal for
+    points anywhere in it, and gives up once the closest point lies in the next region."""
+    br = HULL.girth_breaks_m
+    rng = np.random.default_rng(3)
+    for region in range(5):
+        g_mid = 0.5 * (br[region] + br[region + 1])
+        patch = factors.HullPatch.at(HULL, HULL.point(50.0, g_mid))
+        assert patch.region == region
+        for g in rng.uniform(br[region], br[region + 1], 20):
+            lift = rng.uniform(-0.05, 0.3)
+            p = HULL.point(rng.uniform(0, 200), g) + lift * HULL.normal(0.0, g)
+            h, n, _ = patch.local(p)
+            s_c, g_c, h_c = HULL.chart(p)
+            assert h == pytest.approx(float(h_c), abs=1e-12)
+            np.testing.assert_allclose(n, HULL.normal(s_c, g_c), atol=1e-12)
+        beyond = br[region + 1] + 0.2 if region < 4 else br[region] - 0.2
+        assert patch.local(HULL.point(50.0, beyond)) is None
+
+
+def test_hull_factor_follows_the_pose_across_regions():
+    """One factor evaluated at poses on the side, then on the bilge, then the bottom: each time
+    the residual of a fresh chart lookup."""
+    f = factors.hull_surface_factor(1, HULL, 0.01, 0.02)
+    for where in ("side", "bilge", "bottom", "side"):
+        values = gtsam.Values()
+        values.insert(1, gtsam.Pose3(POSES[where]))
+        np.testing.assert_allclose(f.unwhitenedError(values), factors.hull_surface_error(
+            POSES[where], HULL)[0], atol=1e-12)
 
 
 def test_rotation_between_jacobians():
@@ -103,9 +145,24 @@ def test_gtsam_wrappers_evaluate_the_numpy_errors():
     np.testing.assert_allclose(f.unwhitenedError(values), factors.depth_error(T, lever, 10.0)[0])
     f = factors.hull_surface_factor(1, HULL, 0.01, 0.02)
     np.testing.assert_allclose(f.unwhitenedError(values), factors.hull_surface_error(T, HULL)[0])
-    f = factors.rotation_between_factor(1, 2, np.eye(3), np.eye(3) * 1e-4)
-    np.testing.assert_allclose(f.unwhitenedError(values), factors.rotation_between_error(
-        T, POSES["side"], np.eye(3))[0])
+    meas = gtsam.Rot3.Expmap(np.array([0.1, -0.2, 0.3])).matrix()
+    f = factors.rotation_between_factor(1, 2, meas, np.eye(3) * 1e-4)
+    err, J1, J2 = factors.rotation_between_error(T, POSES["side"], meas)
+    np.testing.assert_allclose(f.unwhitenedError(values)[:3], err, atol=1e-12)
+    # GTSAM's BetweenFactorPose3 with rotation-only information = the numpy factor: the same
+    # cost and the same Gauss-Newton information (translation rows carry no weight).
+    cov = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]]) * 1e-5
+    f = factors.rotation_between_factor(1, 2, meas, cov)
+    J = np.hstack([J1, J2])
+    assert f.error(values) == pytest.approx(0.5 * err @ np.linalg.solve(cov, err), rel=1e-10)
+    np.testing.assert_allclose(f.linearize(values).information(),
+                               J.T @ np.linalg.solve(cov, J), rtol=1e-9, atol=1e-6)
+    values.insert(3, np.array([0.04]))
+    f = factors.depth_factor(1, 10.0, 0.05, lever, bias_key=3)
+    err, J, Jb = factors.depth_bias_error(T, 0.04, lever, 10.0)
+    np.testing.assert_allclose(f.unwhitenedError(values), err)
+    np.testing.assert_allclose(f.linearize(values).jacobian()[0], np.hstack([J, Jb]) / 0.05,
+                               atol=1e-9)
     # Linearisation goes through our Jacobian: the Jacobian factor holds the whitened J.
     lin = factors.depth_factor(1, 10.0, 0.05, lever).linearize(values)
     A = lin.jacobian()[0]

@@ -195,3 +195,28 @@ def test_g2o_export_and_a_keyframe_without_pose_constraints(tmp_path):
     assert values.size() == len(t)
     n_between = sum(1 for line in path.read_text().splitlines() if line.startswith("EDGE_SE3"))
     assert n_between == len(t) - 2  # every odometry edge but the missing one
+
+
+def test_depth_offset_is_estimated_from_a_known_start():
+    """Depth readings = true depth + 0.12 m offset + 0.03 m white noise, a known start pose and
+    noisy sonar odometry down the side: the offset state recovers the 0.12 m, and the depths
+    are better than with the offset folded into a white sigma (the behaviour before)."""
+    _, _, t, wTb = mission_keyframes("configs/scenarios/quickstart.yaml", [
+        "mission.length_m=4", "mission.start.yaw_deg=60"], every=10)
+    lever = np.array([0.1, 0.0, 0.15])
+    rng = np.random.default_rng(5)
+    offset, white = 0.12, 0.03
+    depth = [-(T @ np.append(lever, 1.0))[2] + offset + rng.normal(0.0, white) for T in wTb]
+    sonar = noisy_sonar(wTb, np.array([0.003] * 3 + [0.02] * 3), rng)
+
+    def run_with(estimate, sigma):
+        be = make_backend(Isam2Config(depth_bias={"estimate": estimate}))
+        est = run(be, t, lambda k: ([PosePrior(0, wTb[0], TIGHT)] if k == 0 else [sonar[k - 1]])
+                  + [DepthPrior(k, depth[k], sigma, lever)])
+        return be, np.abs(est.wTb[:, 2, 3] - wTb[:, 2, 3]).mean()
+
+    be, err_with = run_with(True, white)
+    folded, err_folded = run_with(False, float(np.hypot(white, 0.08)))
+    assert be.depth_bias_m == pytest.approx(offset, abs=0.04)
+    assert folded.depth_bias_m is None
+    assert err_with < 0.5 * err_folded

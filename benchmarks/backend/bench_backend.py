@@ -1,17 +1,27 @@
-"""Back-end benchmarks: iSAM2 on GTSAM's shipped graphs vs batch LM, and iSAM2 update time per
-keyframe on a simulated hull mission. Run:  python benchmarks/backend/bench_backend.py [--poses N]
+"""Back-end benchmarks: iSAM2 update time per keyframe on a simulated hull mission, and iSAM2 vs
+batch LM (and the shipped ground truth) on GTSAM's City10000 and w10000, all through
+``Isam2Backend.add``. Commands and recorded results: benchmarks/backend/README.md.
+
+    python benchmarks/backend/bench_backend.py hull [--s-max 160] [--set field=value ...]
+    python benchmarks/backend/bench_backend.py city10000|w10000 [--poses N] [--set ...]
+
+``--set`` overrides Isam2Config fields (e.g. ``--set relinearize_threshold=1e-4``). Times are
+per ``add()`` call (constraint checks, factor construction, iSAM2 update): wall clock and the
+process CPU time, which is what to compare when the machine is shared.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import time
 
 import gtsam
 import numpy as np
 
-from hullslam.backend import make_backend
-from hullslam.config.backend import Isam2Config
+from hullslam.backend import gtsam_datasets, make_backend
+from hullslam.config.backend import Isam2Config, RobustConfig
 from hullslam.config.base import load_config
 from hullslam.config.schema import ScenarioConfig
 from hullslam.constraints import HullSurfacePrior, Keyframe, Odometry, PosePrior
@@ -21,108 +31,42 @@ from hullslam.geometry.se3 import from_quat, inverse
 from hullslam.sim.scenario import simulate_mission
 
 
-def isam_params(cfg: Isam2Config) -> gtsam.ISAM2Params:
-    p = gtsam.ISAM2Params()
-    p.setRelinearizeThreshold(cfg.relinearize_threshold)
-    p.relinearizeSkip = cfg.relinearize_skip
-    p.setFactorization(cfg.factorization)
-    return p
-
-
-def stats(times_s: list[float]) -> str:
+def stats(times_s: np.ndarray) -> str:
     ms = np.asarray(times_s) * 1e3
     return (f"median {np.median(ms):.2f} ms, p95 {np.percentile(ms, 95):.2f} ms, "
-            f"max {ms.max():.2f} ms over {len(ms)} updates")
+            f"max {ms.max():.1f} ms over {len(ms)}")
 
 
-def lm(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values) -> gtsam.Values:
-    params = gtsam.LevenbergMarquardtParams()
-    params.setMaxIterations(200)
-    params.setRelativeErrorTol(1e-10)
-    return gtsam.LevenbergMarquardtOptimizer(graph, initial, params).optimize()
+def feed(backend, per_key: list[list], t: np.ndarray, every: int = 0
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """Add every keyframe; wall and CPU seconds of each add(). every: print the CPU time of
+    the last ``every`` adds as they go (0: quiet)."""
+    wall, cpu = np.empty(len(per_key)), np.empty(len(per_key))
+    for k, cs in enumerate(per_key):
+        w0, c0 = time.perf_counter(), time.process_time()
+        backend.add(Keyframe(k, float(t[k])), cs)
+        wall[k], cpu[k] = time.perf_counter() - w0, time.process_time() - c0
+        if every and (k + 1) % every == 0:
+            work = np.array(backend.update_work[-every:], dtype=float).reshape(-1, 2)
+            print(f"    keyframes {k + 1 - every}-{k}: CPU {stats(cpu[k + 1 - every:k + 1])}; "
+                  f"per add: relinearised {work[:, 0].mean():.1f}, re-eliminated "
+                  f"{work[:, 1].mean():.1f} variables", flush=True)
+    return wall, cpu
 
 
-def incremental_pose2(edges: list[tuple[int, int, gtsam.Pose2, gtsam.noiseModel.Base]],
-                      n_poses: int, cfg: Isam2Config):
-    """Feed a Pose2 graph to iSAM2 pose by pose (factors ending at each pose), then LM."""
-    isam = gtsam.ISAM2(isam_params(cfg))
-    by_end: dict[int, list] = {}
-    for e in edges:
-        if max(e[0], e[1]) < n_poses:
-            by_end.setdefault(max(e[0], e[1]), []).append(e)
-    graph, initial, times = gtsam.NonlinearFactorGraph(), gtsam.Values(), []
-    current = gtsam.Values()
-    for k in range(n_poses):
-        new, vals = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        if k == 0:
-            new.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(), gtsam.noiseModel.Diagonal.Sigmas(
-                np.full(3, 1e-4))))
-            guess = gtsam.Pose2()
-        else:
-            i, j, z, _ = next(e for e in by_end[k] if min(e[0], e[1]) < k)
-            guess = (current.atPose2(i).compose(z) if j == k
-                     else current.atPose2(j).compose(z.inverse()))
-        for i, j, z, noise in by_end.get(k, []):
-            new.add(gtsam.BetweenFactorPose2(i, j, z, noise))
-        vals.insert(k, guess)
-        start = time.perf_counter()
-        isam.update(new, vals)
-        for _ in range(cfg.updates_per_keyframe - 1):
-            isam.update()
-        current = isam.calculateEstimate()
-        times.append(time.perf_counter() - start)
-        graph.push_back(new)
-        initial.insert(vals)
-    return current, lm(graph, initial), graph, times
+def pose_diff(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pose translation (m) and rotation (rad) differences of (K, 4, 4) poses."""
+    dt = np.linalg.norm(a[:, :3, 3] - b[:, :3, 3], axis=1)
+    dr = np.array([np.linalg.norm(gtsam.Rot3.Logmap(gtsam.Rot3(x[:3, :3].T @ y[:3, :3])))
+                   for x, y in zip(a, b, strict=True)])
+    return dt, dr
 
 
-def diff_pose2(a: gtsam.Values, b: gtsam.Values, n: int) -> tuple[float, float]:
-    dt = [np.linalg.norm(a.atPose2(k).translation() - b.atPose2(k).translation())
-          for k in range(n)]
-    dr = [abs(gtsam.Rot2(a.atPose2(k).theta() - b.atPose2(k).theta()).theta()) for k in range(n)]
-    return float(np.max(dt)), float(np.max(dr))
-
-
-def w10000(n_poses: int, cfg: Isam2Config) -> None:
-    graph, values = gtsam.load2D(gtsam.findExampleDataFile("w10000.graph"))
-    edges = []
-    for i in range(graph.size()):
-        f = graph.at(i)
-        if isinstance(f, gtsam.BetweenFactorPose2):
-            edges.append((f.keys()[0], f.keys()[1], f.measured(), f.noiseModel()))
-    n = min(n_poses, values.size())
-    est, ref, g, times = incremental_pose2(edges, n, cfg)
-    dt, dr = diff_pose2(est, ref, n)
-    print(f"w10000 ({n} poses, {len(edges)} edges in file): iSAM2 vs LM max |dt| {dt:.2e} m, "
-          f"max |dtheta| {dr:.2e} rad; chi2 iSAM2 {g.error(est):.3f}, LM {g.error(ref):.3f}")
-    print(f"  iSAM2 update: {stats(times)}")
-
-
-def city10000(n_poses: int, cfg: Isam2Config) -> None:
-    """The first (unambiguous) measurement of each line, noise as in GTSAM's City10000 example
-    (sigmas 1/30 m, 1/30 m, 1/100 rad), compared with the shipped ISAM2_GT_city10000.txt."""
-    noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([1 / 30, 1 / 30, 1 / 100]))
-    edges = []
-    for line in open(gtsam.findExampleDataFile("T1_city10000_04.txt")):
-        p = line.split()
-        i, j = int(p[1]), int(p[3])
-        x, y, th = map(float, p[6:9])
-        edges.append((i, j, gtsam.Pose2(x, y, th), noise))
-    gt = np.loadtxt(gtsam.findExampleDataFile("ISAM2_GT_city10000.txt"))
-    n = min(n_poses, len(gt))
-    est, ref, g, times = incremental_pose2(edges, n, cfg)
-    dt, dr = diff_pose2(est, ref, n)
-    mine = np.array([[est.atPose2(k).x(), est.atPose2(k).y()] for k in range(n)])
-    vs_gt = np.linalg.norm(mine - gt[:n, :2], axis=1)
-    print(f"city10000 ({n} poses): iSAM2 vs LM max |dt| {dt:.2e} m, max |dtheta| {dr:.2e} rad; "
-          f"vs shipped ISAM2_GT: median {np.median(vs_gt):.2e} m, max {vs_gt.max():.2e} m")
-    print(f"  iSAM2 update: {stats(times)}")
-
-
-def hull_mission(cfg: Isam2Config) -> None:
-    """Lawnmower mission (1 s keyframes): wheels + IMU + noisy sonar + hull prior."""
+def hull_mission(cfg: Isam2Config, s_max_m: float) -> None:
+    """lawnmower_1km (s_max 160 m: the full 1.1 km, ~1.5 h), 1 s keyframes: wheels + IMU (gyro
+    + gravity) + sonar (truth + noise 2 mrad / 1 cm) + hull prior; against batch LM and truth."""
     scen = load_config(ScenarioConfig, "configs/scenarios/lawnmower_1km.yaml",
-                       ["mission.area.s_max_m=110"])
+                       [f"mission.area.s_max_m={s_max_m}"])
     mission = simulate_mission(scen)
     ship = mission.ship_poses()
     idx = np.arange(0, len(ship.t), 10)
@@ -132,30 +76,91 @@ def hull_mission(cfg: Isam2Config) -> None:
     imu = imu_segments(mission.imu, t)
     rng = np.random.default_rng(0)
     sig = np.array([0.002] * 3 + [0.01] * 3)
-    be = make_backend(cfg, hull=mission.hull)
-    start = time.perf_counter()
+    per_key = []
     for k in range(len(t)):
         if k == 0:
             cs = [PosePrior(0, wTb[0], np.diag([1e-8] * 6))]
         else:
             rel = inverse(wTb[k - 1]) @ wTb[k] @ gtsam.Pose3.Expmap(rng.normal(0, sig)).matrix()
             cs = [odo[k - 1], imu[k - 1], Odometry(k - 1, k, rel, np.diag(sig ** 2), "sonar")]
-        be.add(Keyframe(k, float(t[k])), cs + [HullSurfacePrior(k, 0.005, 0.01)])
-    wall = time.perf_counter() - start
-    err = np.linalg.norm(be.estimate().wTb[:, :3, 3] - wTb[:, :3, 3], axis=1)
-    print(f"hull lawnmower ({len(t)} keyframes, {mission.motion.distance[-1]:.0f} m, "
-          f"{wall:.1f} s wall): final position error {err[-1]:.3f} m")
-    print(f"  iSAM2 add(): {stats(be.update_times_s)}")
+        per_key.append(cs + [HullSurfacePrior(k, 0.005, 0.01)])
+    be = make_backend(cfg, hull=mission.hull)
+    wall, cpu = feed(be, per_key, t, every=500)
+    est = be.estimate().wTb
+    err, _ = pose_diff(est, wTb)
+    print(f"hull lawnmower s_max {s_max_m:g} m: {len(t)} keyframes, "
+          f"{mission.motion.distance[-1]:.0f} m, {t[-1] - t[0]:.0f} s; iSAM2 total "
+          f"{wall.sum():.1f} s wall, {cpu.sum():.1f} s CPU")
+    print(f"  vs truth: final {err[-1]:.3f} m, max {err.max():.3f} m; {len(be.warnings)} "
+          "warnings")
+    for w in be.warnings[:10]:
+        print(f"    {w}")
+    for name, sel in (("first 10 min", t - t[0] <= 600), ("first hour", t - t[0] <= 3600),
+                      ("last 10 min", t - t[0] >= t[-1] - t[0] - 600), ("all", t >= t[0])):
+        print(f"  add() {name:12s} wall: {stats(wall[sel])}; CPU: {stats(cpu[sel])}")
+    lm = make_backend(cfg.model_copy(update={"batch": True}), hull=mission.hull)
+    feed(lm, per_key, t)
+    w0 = time.perf_counter()
+    ref = lm.estimate().wTb
+    dt, dr = pose_diff(est, ref)
+    print(f"  iSAM2 vs batch LM ({time.perf_counter() - w0:.0f} s): max {dt.max() * 1e3:.2f} mm "
+          f"(newest pose {dt[-1] * 1e3:.2f} mm, all but newest {dt[:-1].max() * 1e3:.2f} mm), "
+          f"max {dr.max():.1e} rad; LM vs truth final {pose_diff(ref, wTb)[0][-1]:.3f} m")
+
+
+def planar_graph(name: str, cfg: Isam2Config, n_poses: int | None) -> None:
+    """iSAM2 vs LM on a GTSAM pose graph (plain least squares: no kernel on loop closures)."""
+    graph = (gtsam_datasets.city10000 if name == "city10000" else gtsam_datasets.w10000)(n_poses)
+    cfg = cfg.model_copy(update={"loop_closure_robust": RobustConfig(kernel="none")})
+    be = make_backend(cfg)
+    t = np.arange(len(graph.per_key), dtype=float)
+    wall, cpu = feed(be, graph.per_key, t, every=1000)
+    isam = gtsam_datasets.planar(be.estimate().wTb)
+    lm = make_backend(cfg.model_copy(update={"batch": True}))
+    feed(lm, graph.per_key, t)
+    w0 = time.perf_counter()
+    ref = gtsam_datasets.planar(lm.estimate().wTb)
+    lm_s = time.perf_counter() - w0
+    dxy = np.linalg.norm(isam[:, :2] - ref[:, :2], axis=1)
+    dth = np.abs((isam[:, 2] - ref[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    chi2 = (be.graph_error(), lm.graph_error())
+    print(f"{graph.name}: {len(t)} poses, {be.graph.size()} factors; iSAM2 total "
+          f"{wall.sum():.1f} s wall, {cpu.sum():.1f} s CPU; LM {lm_s:.1f} s; "
+          f"warnings {len(be.warnings)}")
+    print(f"  add() wall: {stats(wall)}; CPU: {stats(cpu)}")
+    print(f"  iSAM2 vs LM: max |dxy| {dxy.max():.2e} m, max |dtheta| {dth.max():.2e} rad; "
+          f"error iSAM2 {chi2[0]:.3f}, LM {chi2[1]:.3f}")
+    if graph.gt is not None:
+        for label, est in (("LM", ref), ("iSAM2", isam)):
+            e = np.linalg.norm(est[:, :2] - graph.gt[:, :2], axis=1)
+            print(f"  {label} vs shipped ground truth: median {np.median(e):.3f} m, p95 "
+                  f"{np.percentile(e, 95):.3f} m, max {e.max():.3f} m")
+        cov = lm.marginal_covariance(len(t) - 1)
+        print(f"  LM sigma_xy of the last pose {np.sqrt(cov[3, 3] + cov[4, 4]):.3f} m, its error "
+              f"{np.linalg.norm(ref[-1, :2] - graph.gt[-1, :2]):.3f} m")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--poses", type=int, default=10000)
+    ap.add_argument("what", choices=["hull", "city10000", "w10000"])
+    ap.add_argument("--poses", type=int, default=None, help="first N poses (all if omitted)")
+    ap.add_argument("--s-max", type=float, default=160.0, help="lawnmower area end s (m)")
+    ap.add_argument("--set", nargs="*", default=[], help="Isam2Config field=value (JSON)")
     args = ap.parse_args()
-    cfg = Isam2Config()
-    hull_mission(cfg)
-    city10000(args.poses, cfg)
-    w10000(args.poses, cfg)
+    fields = {}
+    for item in args.set:
+        key, value = item.split("=", 1)
+        fields[key] = json.loads(value)
+    cfg = Isam2Config(**fields)
+    shown = {"relinearize_threshold", "relinearize_threshold_rad", "relinearize_skip",
+             "updates_per_keyframe", "partial_relinearization_check"}
+    print(f"Isam2Config {cfg.model_dump(include=shown)}; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    if args.what == "hull":
+        hull_mission(cfg, args.s_max)
+    else:
+        planar_graph(args.what, cfg, args.poses)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

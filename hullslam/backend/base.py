@@ -87,9 +87,11 @@ def invalid_reason(constraint: Constraint) -> str | None:
     cov = getattr(constraint, "cov", None)
     if cov is not None:
         cov = np.asarray(cov, dtype=float)
-        if not np.allclose(cov, cov.T, atol=1e-12 * max(1.0, float(np.abs(cov).max()))):
+        if np.abs(cov - cov.T).max() > 1e-12 * max(1.0, float(np.abs(cov).max())):
             return "covariance not symmetric"
-        if np.linalg.eigvalsh(0.5 * (cov + cov.T)).min() <= 0.0:
+        try:  # Cholesky succeeds exactly for positive definite matrices
+            np.linalg.cholesky(0.5 * (cov + cov.T))
+        except np.linalg.LinAlgError:
             return "covariance not positive definite"
     for name in ("sigma_m", "sigma_height_m", "sigma_tilt_rad"):
         if getattr(constraint, name, 1.0) <= 0.0:

@@ -5,18 +5,29 @@ functions wrap them in ``gtsam.CustomFactor``. Pose Jacobians are with respect t
 retraction T' = T Exp(xi), xi = (omega, v) rotation first, i.e. R' = R Exp(omega), t' = t + R v.
 For that perturbation:  d(R a)/d omega = -R [a]x,  d t/d v = R,  d(R^T b)/d omega = [R^T b]x.
 The tests check every Jacobian against central differences of the same retraction.
+
+The callbacks run on every relinearisation, so they avoid per-call work that does not depend on
+the pose: the hull factor keeps the hull region it last found (a plane or the bilge cylinder,
+``HullPatch``) and asks ``Hull.chart`` again only when the pose has left it. Where GTSAM has an
+exact equivalent the factor is GTSAM's (gyro rotation, gravity direction); the numpy error
+function stays as the reference the tests compare it with.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 
+from hullslam import HullSlamError
 from hullslam.hull.surface import Hull
 
 E_Z = np.array([0.0, 0.0, 1.0])
+# A hull region is kept while the closest point is within this of its ends (rounding at the
+# region boundaries, where the two regions' heights and normals agree).
+EDGE_TOL_M = 1e-9
 
 
 def skew(a: np.ndarray) -> np.ndarray:
@@ -52,8 +63,68 @@ def depth_error(wTb: np.ndarray, lever_b: np.ndarray, depth_m: float
     return err, J
 
 
-def hull_surface_error(wTb: np.ndarray, hull: Hull) -> tuple[np.ndarray, np.ndarray]:
-    """Hull residual (3,) and d/d xi (3, 6).
+@dataclass(frozen=True)
+class HullPatch:
+    """One region of the hull section, in closed form: a plane or the bilge cylinder.
+
+    region: index into ``hull.surface.REGIONS``; g0: girth of the point the patch was made at,
+    g_range: the region's girth interval (m); for a plane p0 (3,) is the surface point at g0
+    (x = 0), e_g (3,) the girth direction and n (3,) the outward normal; for a
+    bilge p0 is the point on the cylinder axis (x = 0), radius_m its radius and n_ends (2, 3)
+    the outward normals at the two ends of the quarter circle.
+    """
+
+    region: int
+    p0: np.ndarray
+    e_g: np.ndarray
+    n: np.ndarray
+    g0: float
+    g_range: tuple[float, float]
+    radius_m: float
+    n_ends: np.ndarray
+
+    @classmethod
+    def at(cls, hull: Hull, t: np.ndarray) -> HullPatch:
+        """The region holding the closest surface point of t (3,), found by ``Hull.chart``."""
+        _, g, _ = hull.chart(t)
+        g = float(g)
+        region = int(hull.region(g))
+        br = hull.girth_breaks_m
+        lo, hi = float(br[region]), float(br[region + 1])
+        frame = hull.frame(0.0, g)
+        p = hull.point(0.0, g)
+        radius = hull.bilge_radius_m if region in (1, 3) else 0.0
+        axis = p - radius * frame[:, 2]  # the cylinder axis (bilge) or the foot point (plane)
+        ends = np.array([hull.normal(0.0, lo), hull.normal(0.0, hi)])
+        return cls(region, axis, frame[:, 1].copy(), frame[:, 2].copy(), g, (lo, hi), radius,
+                   ends)
+
+    def local(self, t: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """Height above the surface (m), outward normal n (3,) and dn/dt (3, 3) at t (3,), or
+        None when the closest point of t is no longer in this region."""
+        d = t - self.p0
+        d[0] = 0.0  # the section does not depend on x
+        if self.radius_m == 0.0:  # a plane: constant normal, girth along e_g
+            g = self.g0 + float(self.e_g @ d)
+            if not self.g_range[0] - EDGE_TOL_M <= g <= self.g_range[1] + EDGE_TOL_M:
+                return None
+            return float(self.n @ d), self.n, np.zeros((3, 3))
+        rho = math.sqrt(d[1] * d[1] + d[2] * d[2])
+        n = d / rho
+        if min(float(self.n_ends[0] @ n), float(self.n_ends[1] @ n)) < -EDGE_TOL_M:
+            return None  # outside the quarter circle
+        e_g = np.array([0.0, n[2], -n[1]])  # n x e_s
+        # The normal turns with the position at curvature 1 / rho along the girth direction.
+        return rho - self.radius_m, n, np.outer(e_g, e_g) / rho
+
+
+def hull_surface_error(wTb: np.ndarray, hull: Hull, patch: HullPatch | None = None,
+                       neighbour: HullPatch | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, HullPatch]:
+    """Hull residual (3,), d/d xi (3, 6) and the hull region used (pass it to the next call).
+
+    patch: the region this factor used last; neighbour: one to try next (e.g. the previous
+    keyframe's), before asking ``Hull.chart``.
 
     err[0]: height of the body origin above the surface along the outward normal n (m);
     err[1:3]: x, y of the normal in the body frame, R^T n (sin of the tilt, ~rad): zero when
@@ -61,19 +132,24 @@ def hull_surface_error(wTb: np.ndarray, hull: Hull) -> tuple[np.ndarray, np.ndar
     1 / (radius + height) along the girth direction e_g: dn/dt = e_g e_g^T / (r + h).
     """
     R, t = wTb[:3, :3], wTb[:3, 3]
-    s, g, h = hull.chart(t)
-    frame = hull.frame(s, g)
-    e_g, n = frame[:, 1], frame[:, 2]
-    region = int(hull.region(g))
-    curvature = 1.0 / (hull.bilge_radius_m + float(h)) if region in (1, 3) else 0.0
-    dn_dt = curvature * np.outer(e_g, e_g)
+    local = None if patch is None else patch.local(t)
+    if local is None and neighbour is not None:
+        patch, local = neighbour, neighbour.local(t)
+    if local is None:  # first call, or the pose moved to another region
+        patch = HullPatch.at(hull, t)
+        local = patch.local(t)
+        if local is None:
+            raise HullSlamError(f"hull factor: no hull region holds the point {t.tolist()} "
+                                "(far inside the hull?)")
+    h, n, dn_dt = local
     m = R.T @ n
-    err = np.array([float(h), m[0], m[1]])
-    J = np.zeros((3, 6))
+    J = np.empty((3, 6))
+    J[0, :3] = 0.0
     J[0, 3:] = n @ R
-    J[1:, :3] = skew(m)[:2]
+    J[1, :3] = (0.0, -m[2], m[1])  # rows 0, 1 of [m]x
+    J[2, :3] = (m[2], 0.0, -m[0])
     J[1:, 3:] = (R.T @ dn_dt @ R)[:2]
-    return err, J
+    return np.array([h, m[0], m[1]]), J, patch
 
 
 def rotation_between_error(wTb1: np.ndarray, wTb2: np.ndarray, b1Rb2: np.ndarray
@@ -87,6 +163,14 @@ def rotation_between_error(wTb1: np.ndarray, wTb2: np.ndarray, b1Rb2: np.ndarray
     J1[:, :3] = -Jinv @ R2.T @ R1
     J2[:, :3] = Jinv
     return err, J1, J2
+
+
+def depth_bias_error(wTb: np.ndarray, bias_m: float, lever_b: np.ndarray, depth_m: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth residual with the sensor's offset (1,): depth(wTb) + bias - measured, with
+    d/d xi (1, 6) and d/d bias (1, 1). The sensor reads true depth + bias + white noise."""
+    err, J = depth_error(wTb, lever_b, depth_m - bias_m)
+    return err, J, np.ones((1, 1))
 
 
 def bearing_range_error(wTb: np.ndarray, w_l: np.ndarray, bTs: np.ndarray, bearing_rad: float,
@@ -114,9 +198,12 @@ def _pose(values: gtsam.Values, key: int) -> np.ndarray:
     return values.atPose3(key).matrix()
 
 
-def depth_factor(key: int, depth_m: float, sigma_m: float, lever_b: np.ndarray
-                 ) -> gtsam.CustomFactor:
+def depth_factor(key: int, depth_m: float, sigma_m: float, lever_b: np.ndarray,
+                 bias_key: int | None = None) -> gtsam.CustomFactor:
+    """Depth of the sensor at lever_b; with ``bias_key`` (a 1-vector state, m) the sensor's
+    constant offset is estimated: depth(x) + b = measured + white noise of sigma_m."""
     lever = np.asarray(lever_b, dtype=float)
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, sigma_m)
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
         err, J = depth_error(_pose(values, this.keys()[0]), lever, depth_m)
@@ -124,16 +211,34 @@ def depth_factor(key: int, depth_m: float, sigma_m: float, lever_b: np.ndarray
             H[0] = J
         return err
 
-    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(1, sigma_m), [key], error)
+    def error_biased(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None
+                     ) -> np.ndarray:
+        kp, kb = this.keys()
+        err, J, Jb = depth_bias_error(_pose(values, kp), float(values.atVector(kb)[0]), lever,
+                                      depth_m)
+        if H is not None:
+            H[0], H[1] = J, Jb
+        return err
+
+    if bias_key is None:
+        return gtsam.CustomFactor(noise, [key], error)
+    return gtsam.CustomFactor(noise, [key, bias_key], error_biased)
 
 
-def hull_surface_factor(key: int, hull: Hull, sigma_height_m: float, sigma_tilt_rad: float
-                        ) -> gtsam.CustomFactor:
+def hull_surface_factor(key: int, hull: Hull, sigma_height_m: float, sigma_tilt_rad: float,
+                        latest: list[HullPatch | None] | None = None) -> gtsam.CustomFactor:
+    """Body on the hull surface. latest: a one-element list shared by the factors of one graph,
+    holding the region any of them used last (a new keyframe is almost always in the region
+    of the previous one, which saves the chart lookup)."""
     noise = gtsam.noiseModel.Diagonal.Sigmas(
         np.array([sigma_height_m, sigma_tilt_rad, sigma_tilt_rad]))
+    patch: list[HullPatch | None] = [None]  # the region this factor found last
+    shared = [None] if latest is None else latest
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
-        err, J = hull_surface_error(_pose(values, this.keys()[0]), hull)
+        err, J, patch[0] = hull_surface_error(_pose(values, this.keys()[0]), hull, patch[0],
+                                              shared[0])
+        shared[0] = patch[0]
         if H is not None:
             H[0] = J
         return err
@@ -142,18 +247,20 @@ def hull_surface_factor(key: int, hull: Hull, sigma_height_m: float, sigma_tilt_
 
 
 def rotation_between_factor(key1: int, key2: int, b1Rb2: np.ndarray, cov: np.ndarray
-                            ) -> gtsam.CustomFactor:
-    """Relative rotation (gyro preintegration) between two Pose3 states; cov (3, 3)."""
-    meas = np.asarray(b1Rb2, dtype=float)
+                            ) -> gtsam.NonlinearFactor:
+    """Relative rotation (gyro preintegration) between two Pose3 states; cov (3, 3).
 
-    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
-        k1, k2 = this.keys()
-        err, J1, J2 = rotation_between_error(_pose(values, k1), _pose(values, k2), meas)
-        if H is not None:
-            H[0], H[1] = J1, J2
-        return err
-
-    return gtsam.CustomFactor(gtsam.noiseModel.Gaussian.Covariance(cov), [key1, key2], error)
+    GTSAM's own BetweenFactorPose3 with no information on the translation: the rotation part
+    of Pose3's between residual is exactly Log(b1Rb2^T R1^T R2) (``rotation_between_error``)
+    and its rows do not depend on the translations, so a square-root information [[L, 0],
+    [0, 0]] (L^T L = cov^-1) gives the rotation-only factor in C++, with no Python callback.
+    """
+    L = np.linalg.cholesky(np.linalg.inv(0.5 * (cov + cov.T))).T  # upper triangular
+    R = np.zeros((6, 6))
+    R[:3, :3] = L
+    noise = gtsam.noiseModel.Gaussian.SqrtInformation(R, False)  # not "smart": keep the zeros
+    meas = gtsam.Pose3(gtsam.Rot3(np.asarray(b1Rb2, dtype=float)), np.zeros(3))
+    return gtsam.BetweenFactorPose3(key1, key2, meas, noise)
 
 
 def bearing_range_factor(pose_key: int, landmark_key: int, bTs: np.ndarray, bearing_rad: float,

@@ -37,27 +37,29 @@ def preintegrate_rotation(segment: ImuSegment, gyro_noise_rad_s_rthz: float,
     """Integrate a segment's gyro (midpoint rule) with first-order covariance propagation.
 
     Each step: dR <- dR Exp(w dt), cov <- E^T cov E + Jr (sigma^2 dt) Jr^T with E = Exp(w dt);
-    an uncompensated constant bias adds (bias T)^2 per axis.
+    an uncompensated constant bias adds (bias T)^2 per axis. Unrolled, the covariance is
+    R_N^T (sum_k R_k Jr_k Jr_k^T R_k^T sigma^2 dt_k) R_N with R_k the body after step k in body 1,
+    which is how it is computed (the rotations are chained one by one, the rest vectorised).
     """
     t = np.asarray(segment.t_s, dtype=float)
     gyro = np.asarray(segment.gyro, dtype=float)
     accel = np.asarray(segment.accel, dtype=float)
-    R = np.eye(3)
-    cov = np.zeros((3, 3))
-    rots = [R]  # body at sample k in body 1
-    for k in range(len(t) - 1):
-        dt = t[k + 1] - t[k]
-        phi = 0.5 * (gyro[k] + gyro[k + 1]) * dt
-        E = Rotation.from_rotvec(phi).as_matrix()
-        Jr = _right_jacobian(phi)
-        cov = E.T @ cov @ E + Jr @ Jr.T * (gyro_noise_rad_s_rthz ** 2 * dt)
-        R = R @ E
-        rots.append(R)
+    dt = np.diff(t)
+    phi = 0.5 * (gyro[:-1] + gyro[1:]) * dt[:, None]  # (N-1, 3) rotation of each step
+    steps = Rotation.from_rotvec(phi).as_matrix()
+    rots = np.empty((len(t), 3, 3))  # body at sample k in body 1
+    rots[0] = np.eye(3)
+    for k, E in enumerate(steps):
+        rots[k + 1] = rots[k] @ E
+    R = rots[-1]
+    Jr = _right_jacobian(phi)
+    A = rots[:-1] @ Jr  # R_k-1 Jr_k: noise of step k seen in body 1
+    Q = np.einsum("nij,nkj,n->ik", A, A, gyro_noise_rad_s_rthz ** 2 * dt)
     duration = float(t[-1] - t[0]) if len(t) else 0.0
-    cov = cov + np.eye(3) * (gyro_bias_rad_s * duration) ** 2 + np.eye(3) * 1e-12
+    cov = R.T @ Q @ R + np.eye(3) * ((gyro_bias_rad_s * duration) ** 2 + 1e-12)
     up, dynamic = None, math.inf
     if len(t):
-        f_b2 = np.einsum("ji,njk,nk->ni", R, np.asarray(rots), accel)  # R^T R_k a_k
+        f_b2 = np.einsum("ji,njk,nk->ni", R, rots, accel)  # R^T R_k a_k
         mean = f_b2.mean(axis=0)
         norm = float(np.linalg.norm(mean))
         if norm > 0.0:
@@ -66,9 +68,13 @@ def preintegrate_rotation(segment: ImuSegment, gyro_noise_rad_s_rthz: float,
 
 
 def _right_jacobian(phi: np.ndarray) -> np.ndarray:
-    theta = float(np.linalg.norm(phi))
-    W = np.array([[0.0, -phi[2], phi[1]], [phi[2], 0.0, -phi[0]], [-phi[1], phi[0], 0.0]])
-    if theta < 1e-6:
-        return np.eye(3) - 0.5 * W
-    return (np.eye(3) - (1.0 - math.cos(theta)) / theta ** 2 * W
-            + (theta - math.sin(theta)) / theta ** 3 * W @ W)
+    """Right Jacobians of SO(3) at rotation vectors phi (N, 3), shape (N, 3, 3)."""
+    theta = np.linalg.norm(phi, axis=1)
+    W = np.zeros((len(phi), 3, 3))
+    W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
+    W = W - W.transpose(0, 2, 1)
+    small = theta < 1e-6
+    th = np.where(small, 1.0, theta)
+    a = np.where(small, 0.5, (1.0 - np.cos(th)) / th ** 2)
+    b = np.where(small, 1.0 / 6.0, (th - np.sin(th)) / th ** 3)
+    return np.eye(3) - a[:, None, None] * W + b[:, None, None] * (W @ W)

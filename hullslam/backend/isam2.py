@@ -1,16 +1,18 @@
 """The factor-graph back-end: GTSAM iSAM2, or batch Levenberg-Marquardt over the same factors.
 
 State: one Pose3 per keyframe, X(k) = wTb in the world frame (the ship frame when the hull is
-known), and one Point3 per landmark, L(j). No velocity or bias states: the IMU enters as a
-gyro-preintegrated relative rotation plus an accelerometer gravity direction (see imu.py).
+known), one Point3 per landmark, L(j), and (``depth_bias.estimate``) one constant depth-sensor
+offset B = b(0), a 1-vector in m, with a prior from the config. No velocity or IMU bias states:
+the IMU enters as a gyro-preintegrated relative rotation plus an accelerometer gravity
+direction (see imu.py).
 
 Constraint -> factor:
   PosePrior          PriorFactorPose3
   Odometry           BetweenFactorPose3, robust kernel for ``robust_sources`` (default wheels)
   LoopClosure        BetweenFactorPose3 with ``loop_closure_robust``
-  DepthPrior         CustomFactor on -z of the sensor point (analytic Jacobian)
+  DepthPrior         CustomFactor on -z of the sensor point (analytic Jacobian), + B if estimated
   HullSurfacePrior   CustomFactor: height along the normal, body z along the normal
-  ImuSegment         CustomFactor on the relative rotation + AttitudeFactorPose3 (gravity)
+  ImuSegment         BetweenFactorPose3 with rotation-only information + AttitudeFactorPose3
   LandmarkObservation CustomFactor bearing-range of the sonar (bTs), robust
 A keyframe whose constraints cannot place it (all invalid or none relative) is kept with a weak
 prior at its predicted pose; a failing update is rolled back and that keyframe is kept the same
@@ -57,6 +59,10 @@ def L(j: int) -> int:
     return gtsam.symbol("l", j)
 
 
+# The depth sensor's offset (m): one constant per mission, see DepthBiasConfig.
+B = gtsam.symbol("b", 0)
+
+
 def robust(base: gtsam.noiseModel.Base, cfg: RobustConfig) -> gtsam.noiseModel.Base:
     """Wrap a noise model in the configured M-estimator (or return it for "none")."""
     m = gtsam.noiseModel.mEstimator
@@ -65,6 +71,23 @@ def robust(base: gtsam.noiseModel.Base, cfg: RobustConfig) -> gtsam.noiseModel.B
     if kernel is None:
         return base
     return gtsam.noiseModel.Robust.Create(kernel.Create(cfg.threshold), base)
+
+
+def isam2_params(cfg: Isam2Config) -> gtsam.ISAM2Params:
+    """GTSAM's ISAM2Params from the config: per-variable relinearisation thresholds (pose
+    rotation rad, pose translation / landmark / depth offset m)."""
+    params = gtsam.ISAM2Params()
+    rot = cfg.relinearize_threshold if cfg.relinearize_threshold_rad is None else \
+        cfg.relinearize_threshold_rad
+    thresholds = gtsam.ISAM2ThresholdMap()  # every symbol the graph uses must be listed
+    thresholds.insert(("x", np.array([rot] * 3 + [cfg.relinearize_threshold] * 3)))
+    thresholds.insert(("l", np.full(3, cfg.relinearize_threshold)))
+    thresholds.insert(("b", np.full(1, cfg.relinearize_threshold)))
+    params.setRelinearizeThreshold(thresholds)
+    params.relinearizeSkip = cfg.relinearize_skip
+    params.enablePartialRelinearizationCheck = cfg.partial_relinearization_check
+    params.setFactorization(cfg.factorization)
+    return params
 
 
 def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
@@ -86,14 +109,19 @@ class Isam2Backend:
         self.hull = hull
         self.bTs = np.eye(4) if bTs is None else np.asarray(bTs, dtype=float)
         self._keyframes: list[Keyframe] = []
+        self._keys: set[int] = set()  # keys of self._keyframes
         self._warnings: list[BackendWarning] = []
         self._graph = gtsam.NonlinearFactorGraph()  # every factor accepted, for batch/g2o
         self._initial = gtsam.Values()  # initial guesses of every variable
         self._landmarks: dict[str, int] = {}
+        self._hull_region: list[factors.HullPatch | None] = [None]  # shared by hull factors
         self._isam = self._new_isam()
         self._result: gtsam.Values | None = None  # cached estimate
         self._marginals: gtsam.Marginals | None = None
         self.update_times_s: list[float] = []
+        # Per successful iSAM2 keyframe: (variables relinearised, variables re-eliminated),
+        # summed over its update() calls: the work that explains the update time.
+        self.update_work: list[tuple[int, int]] = []
 
     @classmethod
     def from_config(cls, config: Isam2Config, hull: Hull | None = None,
@@ -113,10 +141,9 @@ class Isam2Backend:
         new = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         placed = False  # a prior or a relative pose to an existing keyframe
-        known = {kf.key for kf in self._keyframes} | {k}
         usable = []
         for c in constraints:
-            problem = invalid_reason(c) or self._dangling(c, known, k)
+            problem = invalid_reason(c) or self._dangling(c, k)
             if problem:
                 self._warn(k, describe(c), f"{problem}; constraint skipped")
             else:
@@ -135,13 +162,14 @@ class Isam2Backend:
                                                  noise))
                 placed = placed or (c.key2 == k and c.key1 != k)
             elif isinstance(c, DepthPrior):
-                new.add(factors.depth_factor(X(c.key), c.depth_m, c.sigma_m, c.lever_b))
+                new.add(factors.depth_factor(X(c.key), c.depth_m, c.sigma_m, c.lever_b,
+                                             self._depth_bias_key(new, values)))
             elif isinstance(c, HullSurfacePrior):
                 if self.hull is None:
                     raise HullSlamError("backend: HullSurfacePrior needs the hull model; "
                                         "pass hull= to make_backend")
                 new.add(factors.hull_surface_factor(X(c.key), self.hull, c.sigma_height_m,
-                                                    c.sigma_tilt_rad))
+                                                    c.sigma_tilt_rad, self._hull_region))
             elif isinstance(c, ImuSegment):
                 self._add_imu(new, c)
             elif isinstance(c, LandmarkObservation):
@@ -153,6 +181,7 @@ class Isam2Backend:
                        "prior at its predicted pose")
             new.add(self._fallback_prior(k, guess))
         self._keyframes.append(keyframe)
+        self._keys.add(k)
         self._commit(k, new, values, guess, [describe(c) for c in constraints])
 
     def estimate(self) -> Estimate:
@@ -163,7 +192,7 @@ class Isam2Backend:
         return Estimate(keys, np.array([kf.t_s for kf in self._keyframes]), wTb, landmarks)
 
     def marginal_covariance(self, key: int) -> np.ndarray:
-        if key not in {kf.key for kf in self._keyframes}:
+        if key not in self._keys:
             raise HullSlamError(f"backend: no keyframe {key}")
         if not self.config.batch:
             return np.asarray(self._isam.marginalCovariance(X(key)))
@@ -173,29 +202,38 @@ class Isam2Backend:
 
     # --- extras --------------------------------------------------------------------------------
     @property
+    def depth_bias_m(self) -> float | None:
+        """Estimated offset of the depth sensor (m, reading - true depth), None if not
+        estimated (``depth_bias.estimate`` off, or no DepthPrior yet)."""
+        result = self._values()
+        return float(result.atVector(B)[0]) if result.exists(B) else None
+
+    def graph_error(self) -> float:
+        """The graph's error 0.5 sum |whitened residual|^2 (robust: the kernels' cost) at the
+        current estimate."""
+        return float(self._graph.error(self._values()))
+
+    @property
     def graph(self) -> gtsam.NonlinearFactorGraph:
         """Every accepted factor (a copy-free view; do not modify)."""
         return self._graph
 
     def write_g2o(self, path: Path | str) -> None:
         """The graph's poses and pose-pose/prior factors as g2o (custom factors are not
-        representable in g2o and are left out by gtsam.writeG2o)."""
+        representable in g2o and are left out by gtsam.writeG2o; the gyro's rotation-only
+        factors are EDGE_SE3 with zero translation information)."""
         gtsam.writeG2o(self._graph, self._values(), str(path))
 
     # --- internals -----------------------------------------------------------------------------
     def _new_isam(self) -> gtsam.ISAM2:
-        params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(self.config.relinearize_threshold)
-        params.relinearizeSkip = self.config.relinearize_skip
-        params.setFactorization(self.config.factorization)
-        return gtsam.ISAM2(params)
+        return gtsam.ISAM2(isam2_params(self.config))
 
     def _warn(self, key: int, factor: str, message: str) -> None:
         self._warnings.append(BackendWarning(key, factor, message))
 
-    def _dangling(self, c: Constraint, known: set[int], k: int) -> str | None:
+    def _dangling(self, c: Constraint, k: int) -> str | None:
         keys = [getattr(c, a) for a in ("key1", "key2", "key") if hasattr(c, a)]
-        missing = [key for key in keys if key not in known]
+        missing = [key for key in keys if key != k and key not in self._keys]
         if missing:
             return f"refers to unknown keyframe(s) {missing}"
         if isinstance(c, Odometry | LoopClosure | ImuSegment) and c.key1 == c.key2:
@@ -222,6 +260,18 @@ class Isam2Backend:
         if self._keyframes:
             return self._pose_of(self._keyframes[-1].key)
         return np.eye(4)
+
+    def _depth_bias_key(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values
+                        ) -> int | None:
+        """B if the offset is estimated; created with its prior at the first DepthPrior."""
+        cfg = self.config.depth_bias
+        if not cfg.estimate:
+            return None
+        if not (self._initial.exists(B) or values.exists(B)):
+            values.insert(B, np.array([cfg.prior_m]))
+            graph.add(gtsam.PriorFactorVector(B, np.array([cfg.prior_m]),
+                                              gtsam.noiseModel.Isotropic.Sigma(1, cfg.sigma_m)))
+        return B
 
     def _fallback_prior(self, k: int, guess: np.ndarray) -> gtsam.NonlinearFactor:
         sig = np.array([self.config.fallback_sigma_rad] * 3 + [self.config.fallback_sigma_m] * 3)
@@ -263,10 +313,12 @@ class Isam2Backend:
             self.update_times_s.append(time.perf_counter() - start)
             return
         try:
-            self._isam.update(new, values)
+            results = [self._isam.update(new, values)]
             for _ in range(self.config.updates_per_keyframe - 1):
-                self._isam.update()
+                results.append(self._isam.update())
             self._append(new, values)
+            self.update_work.append((sum(r.getVariablesRelinearized() for r in results),
+                                     sum(r.getVariablesReeliminated() for r in results)))
         except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException et al.
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             self._warn(k, ", ".join(names) or "keyframe", f"update failed ({first}); its "

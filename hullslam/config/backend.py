@@ -57,15 +57,39 @@ class ImuFactorConfig(StrictModel):
     gravity: bool = True  # use the gravity-direction factor (attitude) at all
 
 
+class DepthBiasConfig(StrictModel):
+    """The depth sensor's offset as one state per mission: depth(x_k) + b = z_k + white noise.
+
+    A pressure sensor's offset (calibration, atmospheric pressure) is constant over a mission to
+    well below its white noise: the simulator draws one per mission, and the atmosphere moves
+    ~1 hPa (1 cm of water) per hour. One constant is therefore the model, not a random walk.
+    With ``estimate`` the DepthPrior sigma should be the white noise alone (the offset is no
+    longer folded into it). prior_m, sigma_m: prior on the offset (m), e.g. the sensor's total
+    error / 3 (the simulated sensor: 0.08 m).
+    """
+
+    estimate: bool = True
+    prior_m: float = Field(0.0, ge=-100, le=100)
+    sigma_m: float = Field(0.08, gt=0, le=100)
+
+
 class Isam2Config(StrictModel):
     """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
 
     name: Literal["isam2"] = "isam2"
-    # Relinearise a variable when its update exceeds this (rad or m): the robot moves mm/step.
-    relinearize_threshold: float = Field(1e-4, gt=0, le=10)
+    # Relinearise a variable when its accumulated update exceeds this: m for translations,
+    # landmarks and the depth offset; relinearize_threshold_rad for pose rotations (null = the
+    # same number). Until then its factors keep their Jacobians. The robot moves ~0.2 m per
+    # keyframe and the goal is cm: 1 mm / 0.2 mrad keep iSAM2 within ~2 mm of batch LM on the
+    # hull mission at ~2/3 of the cost of 1e-4 everywhere (benchmarks/backend/README.md).
+    relinearize_threshold: float = Field(1e-3, gt=0, le=10)
+    relinearize_threshold_rad: float | None = Field(2e-4, gt=0, le=10)
     relinearize_skip: int = Field(1, ge=1, le=1000)
+    # Check only the variables the new factors reach (GTSAM's enablePartialRelinearizationCheck).
+    partial_relinearization_check: bool = False
     # iSAM2 update() calls per keyframe (the extra ones add nothing, they iterate: robust
-    # kernels re-weight and the newest poses converge instead of taking one Gauss-Newton step).
+    # kernels re-weight and the newest pose converges instead of taking one Gauss-Newton step;
+    # with 1 the newest pose is ~8 mm off batch LM instead of ~4 mm).
     updates_per_keyframe: int = Field(2, ge=1, le=20)
     factorization: Literal["CHOLESKY", "QR"] = "CHOLESKY"
     batch: bool = False  # reference mode: LM over all factors at every estimate()
@@ -81,6 +105,7 @@ class Isam2Config(StrictModel):
     fallback_sigma_rad: float = Field(0.5, gt=0, le=10)
     fallback_sigma_m: float = Field(5.0, gt=0, le=1000)
     imu: ImuFactorConfig = ImuFactorConfig()
+    depth_bias: DepthBiasConfig = DepthBiasConfig()
     keyframes: KeyframePolicy = KeyframePolicy()
 
 
