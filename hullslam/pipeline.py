@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from hullslam import HullSlamError
-from hullslam.backend import BACKENDS, check_supported, make_backend
+from hullslam.backend import BACKENDS, Isam2Backend, check_supported, make_backend
 from hullslam.config.backend import (
     BackendConfig,
     DeadReckoningConfig,
@@ -557,6 +557,8 @@ def _run_backend(member: _Member, shared: _Shared, sources: tuple[str, ...], run
                                  len(warnings), hull, member.config.evaluation)
     if "sonar" in sources:
         metrics["sonar_accepted_pct"] = Metric(float(100.0 * np.mean(sonar.accepted)), "%")
+    if isinstance(backend, Isam2Backend) and backend.depth_bias_m is not None:
+        metrics["depth_offset_est_m"] = Metric(backend.depth_bias_m, "m")
     metrics["peak_memory_mb"] = Metric(peak_memory_mb(), "MB")
 
     run.path("config.yaml").write_text(dump_yaml(saved))

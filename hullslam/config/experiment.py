@@ -73,10 +73,11 @@ class DatasetConfig(StrictModel):
 class SourcesConfig(StrictModel):
     """Which measurement sources become constraints (null = the back-end's default).
 
-    depth_sigma_m: 1-sigma of a DepthPrior (the simulated sensor: 0.03 m white noise plus a
-    mission offset of up to 0.24 m at 3 sigma, i.e. 0.08 m). depth_lever_m: the depth sensor in
-    the body frame (x, y, z m); null = the scenario's when simulated, else the body origin (a
-    recording does not say where its sensor sits). hull_height_sigma_m, hull_tilt_sigma_deg:
+    depth_sigma_m: 1-sigma white noise of a DepthPrior (the simulated sensor: 0.03 m); the
+    sensor's mission offset (up to 0.24 m at 3 sigma) is a state of the iSAM2 graph
+    (``backend.depth_bias``; with it off, raise this to ~0.09 m). depth_lever_m: the depth
+    sensor in the body frame (x, y, z m); null = the recording's robot.yaml (the scenario's when
+    simulated), else the default robot's. hull_height_sigma_m, hull_tilt_sigma_deg:
     the HullSurfacePrior (body origin on the surface, body z along the normal).
     """
 
@@ -85,7 +86,7 @@ class SourcesConfig(StrictModel):
     imu: bool | None = None
     depth: bool | None = None
     hull_surface: bool | None = None
-    depth_sigma_m: float = Field(0.1, gt=0, le=10)
+    depth_sigma_m: float = Field(0.03, gt=0, le=10)
     depth_lever_m: tuple[float, float, float] | None = None
     hull_height_sigma_m: float = Field(0.005, gt=0, le=1)
     hull_tilt_sigma_deg: float = Field(0.5, gt=0, le=45)

@@ -261,6 +261,7 @@ _DESCRIPTIONS = {
     "depth_error_rms_m": "depth error in the ship frame: RMS",
     "depth_error_max_m": "depth error in the ship frame: max",
     "hull_height_max_m": "largest estimated height above the hull surface",
+    "depth_offset_est_m": "the depth sensor's offset (reading - true depth) as estimated by iSAM2",
 }
 _PATTERNS = (
     (r"ate_se2_(rmse|max)_m", "absolute trajectory error, plate x-y, after SE(2) alignment "
