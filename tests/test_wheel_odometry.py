@@ -20,7 +20,7 @@ from hullslam.measurements import ImuSeries, WheelSeries
 from hullslam.sim.robot import tricycle_rates
 from hullslam.sim.scenario import simulate_mission
 
-MODEL = WheelModel(floor_frac=0.0, floor_yaw_rad_per_m=0.0)
+MODEL = WheelModel(floor_frac=0.0, floor_yaw_rad_per_m=0.0, floor_turn_frac=0.0)
 RATE_HZ = 20.0
 
 
@@ -47,11 +47,21 @@ def test_constant_steering_drives_the_tricycle_circle():
     assert inc.distance_m == pytest.approx(speed * T)
 
 
+def test_the_yaw_floor_grows_with_the_angle_turned():
+    """Creep scales the measured turn like the distance: sigma = floor_turn_frac * |turn|."""
+    w = constant_drive(0.15, math.radians(30.0), 10.0)
+    turning = WheelModel(floor_frac=0.0, floor_yaw_rad_per_m=0.0, floor_turn_frac=0.06)
+    plain = integrate(fuse_wheels(w, MODEL), 0.0, 10.0, MODEL)
+    inc = integrate(fuse_wheels(w, turning), 0.0, 10.0, turning)
+    assert inc.cov[2, 2] - plain.cov[2, 2] == pytest.approx((0.06 * abs(inc.yaw)) ** 2)
+    np.testing.assert_allclose(inc.cov[:2, :2], plain.cov[:2, :2])
+
+
 def test_propagated_covariance_matches_monte_carlo():
     rng = np.random.default_rng(3)
     v_front, steer, T, sigma, sigma_steer = 0.15, math.radians(15.0), 4.0, 0.01, 0.01
     model = WheelModel(speed_sigma_mps=sigma, steer_sigma_rad=sigma_steer, floor_frac=0.0,
-                       floor_yaw_rad_per_m=0.0)
+                       floor_yaw_rad_per_m=0.0, floor_turn_frac=0.0)
     samples = []
     for _ in range(1500):
         w = constant_drive(v_front, steer, T, rng, sigma, sigma_steer)
@@ -86,6 +96,23 @@ def test_a_stuck_wheel_is_down_weighted():
     inc = integrate(rates, 0.0, 6.0, MODEL)
     good = integrate(fuse_wheels(w, MODEL), 0.0, 6.0, MODEL)
     assert np.trace(inc.cov) > 100 * np.trace(good.cov)
+
+
+@pytest.mark.parametrize(("encoder", "code"), [("v_front", 0), ("v_left", 1), ("v_right", 2)])
+def test_one_faulty_encoder_in_a_turn_is_isolated_and_left_out(encoder, code):
+    """A wheel that reads zero while the robot turns: the other readings still give the true
+    body rates (noise-free), not a compromise with the faulty one; the sample stays flagged."""
+    v_front, steer = 0.15, math.radians(30.0)
+    w = constant_drive(v_front, steer, 6.0)
+    columns = {name: getattr(w, name).copy() for name in ("v_front", "v_left", "v_right")}
+    columns[encoder][40:] = 0.0
+    rates = fuse_wheels(WheelSeries(w.t, columns["v_front"], columns["v_left"],
+                                    columns["v_right"], w.steer), MODEL)
+    speed, yaw_rate, _, _ = tricycle_rates(v_front, steer, MODEL.arm_m, MODEL.track_m)
+    assert (rates.excluded[40:] == code).all() and (rates.excluded[:40] == -1).all()
+    assert rates.inflated[40:].all()
+    np.testing.assert_allclose(rates.v[40:], speed, atol=1e-9)
+    np.testing.assert_allclose(rates.w[40:], yaw_rate, atol=1e-9)
 
 
 def test_odometry_on_a_simulated_turn_is_consistent_with_truth():

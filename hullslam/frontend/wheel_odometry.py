@@ -8,18 +8,20 @@ are measured twice:
 - rear wheels: v = (v_left + v_right) / 2, w = (v_right - v_left) / track_m.
 
 Each sample fuses the available readings (NaN = dropout) by weighted least squares with the
-first-order (linearised) covariances of the encoder noise. The chi-square of the disagreement
-between the readings (dof = readings - 2) inflates that sample's covariance when it exceeds its
-99 % gate: a stuck, zeroed or slipping wheel that contradicts the others is down-weighted.
+first-order (linearised) covariances of the encoder noise. When the chi-square of the
+disagreement between the readings (dof = readings - 2) exceeds its 99 % gate, a stuck, zeroed
+or slipping wheel is isolated leave-one-out and excluded from that sample (with all three
+wheels reading), else the sample's covariance is inflated (see ``fuse_wheels``).
 Slip of all wheels at once (slime) cannot show here: it shows as disagreement with the other
 sources (sonar), which the back-end's robust kernel handles.
 
 Between two keyframes the fused (v, w) are integrated along exact arcs in the tangent plane of
 the hull (the hull is developable, so the chart is an isometry and planar motion in it is exact)
 and the 3 x 3 covariance of (x, y, yaw) is propagated to first order, P <- F P F^T + G Q G^T.
-A model floor proportional to the distance covers what the encoder noise does not (wheel radius
-error, micro-slip); the out-of-plane components (roll, pitch, z) get sigmas that grow with the
-distance (bilge curvature), via ``planar_covariance``.
+A model floor proportional to the distance (and, for the yaw, to the angle turned) covers what
+the encoder noise does not (creep, wheel radius error, micro-slip); the out-of-plane components
+(roll, pitch, z) get sigmas that grow with the distance (bilge curvature), via
+``planar_covariance``.
 
 Wheel sample k reports the speed over (t[k-1], t[k]] (encoder counts over the last period), so
 its value is held over that interval.
@@ -47,8 +49,14 @@ class WheelModel:
 
     speed_sigma_mps: per-sample white noise of each wheel speed reading (incl. quantisation).
     steer_sigma_rad: per-sample noise of the steering angle.
-    floor_frac: translation sigma per metre travelled (unmodelled error), 1 sigma.
-    floor_yaw_rad_per_m: yaw sigma per metre travelled.
+    floor_frac: translation sigma per metre travelled (unmodelled error), 1 sigma. Its main
+    part is creep: rubber wheels on steel micro-slip, so the encoders over-read by a few %
+    even without slime (thesis Table 7-3: the minimum of the three read 4.8-8.0 % long over
+    30 m; the simulator draws 6 +- 1 % per wheel). Uncalibrated, that is a 6 % sigma.
+    floor_yaw_rad_per_m: yaw sigma per metre travelled: the wheels' creep differs (simulated
+    sd 1 % each), so the rear-wheel yaw rate is off by ~sqrt(2) 1 % / track = 0.9 deg/m.
+    floor_turn_frac: yaw sigma per radian turned: creep scales the measured turn as it scales
+    the distance (a lawn-mower U-turn of 180 deg reads 10-15 deg long).
     tilt_sigma_rad, normal_sigma_m: out-of-plane sigma floors (roll/pitch, z) of one step;
     tilt_per_m, normal_per_m: their growth per metre (bilge curvature).
     gap_speed_sigma_mps: speed sigma of a sample with too few readings (value held from the
@@ -59,8 +67,9 @@ class WheelModel:
     track_m: float = 0.9
     speed_sigma_mps: float = 0.0025
     steer_sigma_rad: float = math.radians(0.06)
-    floor_frac: float = 0.01
-    floor_yaw_rad_per_m: float = math.radians(0.5)
+    floor_frac: float = 0.06
+    floor_yaw_rad_per_m: float = math.radians(1.0)
+    floor_turn_frac: float = 0.06
     tilt_sigma_rad: float = 0.002
     tilt_per_m: float = 0.5
     normal_sigma_m: float = 0.002
@@ -86,7 +95,8 @@ class BodyRates:
     """Per-sample body speed and yaw rate, held over (t[k-1], t[k]].
 
     t: (N,) s; v: (N,) m/s; w: (N,) rad/s; cov: (N, 2, 2) of (v, w); chi2: (N,) disagreement
-    of the readings (NaN where fewer than three readings); inflated: (N,) bool, down-weighted.
+    of all the readings (NaN where fewer than three readings); inflated: (N,) bool, down-weighted
+    (failed the gate: one encoder excluded or the covariance inflated, or too few readings).
     """
 
     t: np.ndarray
@@ -95,6 +105,7 @@ class BodyRates:
     cov: np.ndarray
     chi2: np.ndarray
     inflated: np.ndarray
+    excluded: np.ndarray  # (N,) int: the encoder left out (index into ENCODERS), -1 none
 
 
 @dataclass(frozen=True)
@@ -113,20 +124,29 @@ class PlanarIncrement:
     n_down_weighted: int
 
 
-def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
-    """Body speed and yaw rate of every sample from the three wheel and the steering encoders."""
-    vf, al, vl, vr = (np.asarray(a, dtype=float) for a in
-                      (wheels.v_front, wheels.steer, wheels.v_left, wheels.v_right))
-    n = len(vf)
-    sv2, sa2, arm, half = model.speed_sigma_mps ** 2, model.steer_sigma_rad ** 2, model.arm_m, \
-        0.5 * model.track_m
-    info = np.zeros((n, 2, 2))
-    eta = np.zeros((n, 2))
-    zwz = np.zeros(n)
-    rows = np.zeros(n, dtype=int)
+ENCODERS = ("front", "left", "right")  # BodyRates.excluded indexes this
 
-    # Front wheel: (v, w) = (vf cos a, vf sin a / arm) with its linearised 2 x 2 covariance
-    # plus the second-order term sv2 * sa2 (non-zero at rest, where the linearisation is 0).
+
+@dataclass(frozen=True)
+class _Rows:
+    """Information form of the readings of one encoder (or a sum of them), per sample:
+    info (N, 2, 2), eta (N, 2), zwz (N,) (z^T W z) and rows (N,) int, the scalar readings."""
+
+    info: np.ndarray
+    eta: np.ndarray
+    zwz: np.ndarray
+    rows: np.ndarray
+
+    def __add__(self, other: _Rows) -> _Rows:
+        return _Rows(self.info + other.info, self.eta + other.eta, self.zwz + other.zwz,
+                     self.rows + other.rows)
+
+
+def _front_rows(vf: np.ndarray, al: np.ndarray, model: WheelModel) -> _Rows:
+    """Front wheel: (v, w) = (vf cos a, vf sin a / arm) with its linearised 2 x 2 covariance
+    plus the second-order term sv2 * sa2 (non-zero at rest, where the linearisation is 0)."""
+    n, sv2, sa2, arm = len(vf), model.speed_sigma_mps ** 2, model.steer_sigma_rad ** 2, \
+        model.arm_m
     front = np.isfinite(vf) & np.isfinite(al)
     c, s = np.cos(np.where(front, al, 0.0)), np.sin(np.where(front, al, 0.0))
     v0 = np.where(front, vf, 0.0)
@@ -136,42 +156,89 @@ def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
     Cf = J @ np.diag([sv2, sa2]) @ J.transpose(0, 2, 1) + np.diag([1.0, 1.0 / arm ** 2]) * sv2 * sa2
     Wf = np.linalg.inv(Cf)
     zf = np.stack([v0 * c, v0 * s / arm], axis=-1)
-    info += Wf * front[:, None, None]
-    eta += np.einsum("nij,nj->ni", Wf, zf) * front[:, None]
-    zwz += np.einsum("ni,nij,nj->n", zf, Wf, zf) * front
-    rows += 2 * front
+    return _Rows(Wf * front[:, None, None], np.einsum("nij,nj->ni", Wf, zf) * front[:, None],
+                 np.einsum("ni,nij,nj->n", zf, Wf, zf) * front, 2 * front.astype(int))
 
-    # Rear wheels, each one row: v_left = v - half w, v_right = v + half w.
-    for speed, sign in ((vl, -1.0), (vr, 1.0)):
-        ok = np.isfinite(speed)
-        h = np.array([1.0, sign * half])
-        z = np.where(ok, speed, 0.0)
-        info += np.outer(h, h)[None] / sv2 * ok[:, None, None]
-        eta += (h[None] * (z / sv2)[:, None]) * ok[:, None]
-        zwz += z * z / sv2 * ok
-        rows += ok
 
-    det = info[:, 0, 0] * info[:, 1, 1] - info[:, 0, 1] * info[:, 1, 0]
-    good = (rows >= 2) & (det > 1e-9 * np.maximum(info[:, 0, 0] * info[:, 1, 1], 1e-300))
+def _rear_rows(speed: np.ndarray, sign: float, model: WheelModel) -> _Rows:
+    """One rear wheel, one row: v_left = v - half w (sign -1), v_right = v + half w (+1)."""
+    sv2 = model.speed_sigma_mps ** 2
+    ok = np.isfinite(speed)
+    h = np.array([1.0, sign * 0.5 * model.track_m])
+    z = np.where(ok, speed, 0.0)
+    return _Rows(np.outer(h, h)[None] / sv2 * ok[:, None, None],
+                 (h[None] * (z / sv2)[:, None]) * ok[:, None], z * z / sv2 * ok, ok.astype(int))
+
+
+def _solve(r: _Rows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted least squares of (v, w) per sample: x (N, 2), cov (N, 2, 2), chi2 (N,) of the
+    disagreement (NaN where the readings are not redundant) and good (N,) (determined)."""
+    n = len(r.rows)
+    det = r.info[:, 0, 0] * r.info[:, 1, 1] - r.info[:, 0, 1] * r.info[:, 1, 0]
+    good = (r.rows >= 2) & (det > 1e-9 * np.maximum(r.info[:, 0, 0] * r.info[:, 1, 1], 1e-300))
     cov = np.empty((n, 2, 2))
-    cov[good] = np.linalg.inv(info[good])
+    cov[good] = np.linalg.inv(r.info[good])
     x = np.zeros((n, 2))
-    x[good] = np.einsum("nij,nj->ni", cov[good], eta[good])
-    dof = rows - 2
+    x[good] = np.einsum("nij,nj->ni", cov[good], r.eta[good])
     chi2 = np.full(n, np.nan)
-    chi2[good & (dof > 0)] = np.maximum(
-        zwz - np.einsum("ni,ni->n", x, eta), 0.0)[good & (dof > 0)]
-    gate = np.array([CHI2_GATE_99.get(int(d), np.inf) for d in dof])
-    inflated = good & (chi2 > gate)
-    cov[inflated] *= (chi2[inflated] / dof[inflated])[:, None, None]
+    redundant = good & (r.rows > 2)
+    chi2[redundant] = np.maximum(r.zwz - np.einsum("ni,ni->n", x, r.eta), 0.0)[redundant]
+    return x, cov, chi2, good
+
+
+def _gate(chi2: np.ndarray, dof: np.ndarray) -> np.ndarray:
+    """True where the disagreement exceeds its 99 % chi-square gate."""
+    limit = np.array([CHI2_GATE_99.get(int(d), np.inf) for d in dof])
+    return np.isfinite(chi2) & (chi2 > limit)
+
+
+def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
+    """Body speed and yaw rate of every sample from the three wheel and the steering encoders.
+
+    A sample whose readings disagree beyond the 99 % gate is first tested for one faulty
+    encoder (stuck, zeroed or slipping alone), leave one out: without the left wheel the front
+    and right readings must agree (1 dof), without the right one the front and left; if exactly
+    one of these agrees, the left (or right) wheel is excluded; if neither does, the front
+    wheel (with its steering) is, and the rear wheels give (v, w). If both agree the fault is
+    not isolated and the full solution is kept, as for a sample with only two of the wheels
+    (one test, nothing to leave out). Either way the sample's covariance is inflated by the
+    disagreement, chi2 / dof.
+    """
+    vf, al, vl, vr = (np.asarray(a, dtype=float) for a in
+                      (wheels.v_front, wheels.steer, wheels.v_left, wheels.v_right))
+    n = len(vf)
+    front, left, right = (_front_rows(vf, al, model), _rear_rows(vl, -1.0, model),
+                          _rear_rows(vr, 1.0, model))
+    x, cov, chi2, good = _solve(front + left + right)
+    dof = (front + left + right).rows - 2
+    bad = good & _gate(chi2, dof)
+    excluded = np.full(n, -1)
+
+    # Leave one out where all three wheels read (4 rows, 2 dof).
+    test = bad & (dof == 2)
+    if test.any():
+        x_nl, cov_nl, chi2_nl, _ = _solve(front + right)  # without the left wheel
+        x_nr, cov_nr, chi2_nr, _ = _solve(front + left)  # without the right wheel
+        x_nf, cov_nf, _, _ = _solve(left + right)  # without the front wheel
+        ok_nl, ok_nr = ~_gate(chi2_nl, np.ones(n)), ~_gate(chi2_nr, np.ones(n))
+        for code, mask, xs, cs in ((1, ok_nl & ~ok_nr, x_nl, cov_nl),
+                                   (2, ok_nr & ~ok_nl, x_nr, cov_nr),
+                                   (0, ~ok_nl & ~ok_nr, x_nf, cov_nf)):
+            m = test & mask
+            x[m], cov[m], excluded[m] = xs[m], cs[m], code
+    # Whether or not a fault was isolated, the sample stays down-weighted by chi2 / dof: a
+    # single noisy reading can fail the gate too (about 5 % of the samples of a normal turn),
+    # and then leaving it out must not make the sample more certain than before.
+    cov[bad] *= (chi2[bad] / dof[bad])[:, None, None]
 
     # Samples with too few readings hold the last good value with a large covariance.
+    arm = model.arm_m
     gap = np.diag([model.gap_speed_sigma_mps ** 2, (model.gap_speed_sigma_mps / arm) ** 2])
     held = np.maximum.accumulate(np.where(good, np.arange(n), -1))
     x[~good] = np.where((held >= 0)[:, None], x[np.maximum(held, 0)], 0.0)[~good]
     cov[~good] = gap
     return BodyRates(t=np.asarray(wheels.t, dtype=float), v=x[:, 0], w=x[:, 1], cov=cov,
-                     chi2=chi2, inflated=inflated | ~good)
+                     chi2=chi2, inflated=bad | ~good, excluded=excluded)
 
 
 def integrate(rates: BodyRates, t0_s: float, t1_s: float, model: WheelModel) -> PlanarIncrement:
@@ -181,7 +248,7 @@ def integrate(rates: BodyRates, t0_s: float, t1_s: float, model: WheelModel) -> 
         raise HullSlamError(f"wheel odometry: keyframe times not increasing ({t0_s} > {t1_s})")
     lo = int(np.searchsorted(t, t0_s, side="right"))
     hi = min(int(np.searchsorted(t, t1_s, side="left")), len(t) - 1)
-    x = y = yaw = dist = 0.0
+    x = y = yaw = dist = turned = 0.0
     P = np.zeros((3, 3))
     n_down = 0
     for k in range(max(lo, 1), hi + 1):
@@ -204,9 +271,10 @@ def integrate(rates: BodyRates, t0_s: float, t1_s: float, model: WheelModel) -> 
         y += chord * sp
         yaw += dyaw
         dist += abs(step)
+        turned += abs(dyaw)
         n_down += bool(rates.inflated[k])
-    floor = np.array([model.floor_frac, model.floor_frac, model.floor_yaw_rad_per_m]) * dist
-    P = P + np.diag(floor ** 2)
+    yaw_floor2 = (model.floor_yaw_rad_per_m * dist) ** 2 + (model.floor_turn_frac * turned) ** 2
+    P = P + np.diag([(model.floor_frac * dist) ** 2, (model.floor_frac * dist) ** 2, yaw_floor2])
     return PlanarIncrement(x, y, yaw, P, dist, n_down)
 
 
@@ -248,7 +316,8 @@ def dead_reckoning_rates(wheels: WheelSeries, imu: ImuSeries, model: WheelModel,
     cov = np.zeros((len(t), 2, 2))
     cov[:, 0, 0] = np.where(present, model.speed_sigma_mps ** 2, model.gap_speed_sigma_mps ** 2)
     cov[:, 1, 1] = gyro_noise_rad_s_rthz ** 2 / dt
-    return BodyRates(t=t, v=v, w=w, cov=cov, chi2=np.full(len(t), np.nan), inflated=~present)
+    return BodyRates(t=t, v=v, w=w, cov=cov, chi2=np.full(len(t), np.nan), inflated=~present,
+                     excluded=np.full(len(t), -1))
 
 
 def dead_reckoning_odometry(wheels: WheelSeries, imu: ImuSeries, keyframe_t: np.ndarray,
