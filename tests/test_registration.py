@@ -11,7 +11,13 @@ from scipy import ndimage
 from hullslam import HullSlamError
 from hullslam.frontend import phase_correlation as pc
 from hullslam.frontend.registration import PRESETS, register, register_sonar
-from hullslam.geometry.sonar import SonarGeometry, cartesian_maps
+from hullslam.geometry.sonar import (
+    SonarGeometry,
+    cartesian_maps,
+    sonar_up,
+    surface_ranges,
+    waterline_mask,
+)
 
 
 def texture(rng: np.random.Generator, shape: tuple[int, int], sigma: float = 3.0,
@@ -253,6 +259,14 @@ def test_turn_about_robot_centre_is_a_column_shift():
     assert abs(res.rotation.ty_px) < 0.1  # no range shift on the grid
     assert abs(thesis.dtheta_rad - dtheta) > 0.3 * spacing  # sonar-centred: biased
     assert res.x_m == pytest.approx(x, abs=0.003) and res.y_m == pytest.approx(y, abs=0.003)
+    # Either preset on either centre: the robot-centred grid removes the lever-arm bias
+    # (measured: 0.04 beams for thesis on it, 0.89 beams for default on the sonar's).
+    thesis_robot = register_sonar(p1, p2, geom, "thesis", width_px=512, centre="robot")
+    default_sonar = register_sonar(p1, p2, geom, width_px=512, refine=False, centre="sonar")
+    assert abs(thesis_robot.dtheta_rad - dtheta) < 0.15 * spacing
+    assert abs(default_sonar.dtheta_rad - dtheta) > 0.5 * spacing
+    with pytest.raises(HullSlamError, match="rotation centre"):
+        register_sonar(p1, p2, geom, width_px=512, centre="bow")
 
 
 def test_combined_rotation_lateral_forward_planar():
@@ -312,3 +326,69 @@ def test_peak_ratio_flags_repetitive_scenes(preset):
              for x in (tex, tile)]
     plain, periodic = (register(a, b, polar=True, preset=preset) for a, b in pairs)
     assert 0.0 <= plain.peak_ratio < 0.5 * periodic.peak_ratio
+
+
+# --- waterline: bins that see the water surface --------------------------------------------
+
+
+def test_surface_ranges_on_a_vertical_side():
+    # Up is the sonar's left (body y): a beam of bearing b climbs sin(b) per metre at zero
+    # elevation, whatever the tilt (a rotation about y), and beams to the right never climb.
+    geom = SonarGeometry(fov_deg=120.0, n_beams=121, tilt_deg=10.0)
+    up = sonar_up(geom, np.array([0.0, 2.0, 0.0]))
+    np.testing.assert_allclose(up, [0.0, 1.0, 0.0], atol=1e-12)
+    r = surface_ranges(geom, up, 6.5, np.deg2rad(20.0))
+    b = geom.bearings_rad
+    np.testing.assert_allclose(r[b > 0], 6.5 / np.sin(b[b > 0]))
+    assert np.all(np.isinf(r[b <= 0]))
+
+
+def test_surface_ranges_looking_along_the_surface():
+    # Surface straight above a level sonar (body z up, no tilt): the top of the elevation
+    # beam reaches it first, at depth / sin(e) on every beam. Tilted down by t, the beam of
+    # bearing b climbs cos(t) sin(e) - sin(t) cos(b) cos(e): the centre beam the slowest.
+    level = SonarGeometry(fov_deg=90.0, n_beams=31, tilt_deg=0.0)
+    e = np.deg2rad(15.0)
+    r = surface_ranges(level, sonar_up(level, np.array([0.0, 0.0, 1.0])), 2.0, e)
+    np.testing.assert_allclose(r, 2.0 / np.sin(e))
+    tilted = SonarGeometry(fov_deg=90.0, n_beams=31, tilt_deg=10.0)
+    r = surface_ranges(tilted, sonar_up(tilted, np.array([0.0, 0.0, 1.0])), 2.0, e)
+    t, b = np.deg2rad(10.0), tilted.bearings_rad
+    np.testing.assert_allclose(r, 2.0 / (np.cos(t) * np.sin(e) - np.sin(t) * np.cos(b)
+                                         * np.cos(e)))
+    assert r[15] == pytest.approx(2.0 / np.sin(e - t)) and r[15] == r.max()
+    with pytest.raises(HullSlamError, match="up_body"):
+        sonar_up(level, np.zeros(3))
+
+
+def test_waterline_mask_starts_at_the_margin():
+    geom = SonarGeometry(fov_deg=130.0, n_beams=64, n_range_bins=128, tilt_deg=0.0)
+    mask = waterline_mask(geom, np.array([0.0, 1.0, 0.0]), 6.5, 0.5, np.deg2rad(20.0))
+    start = 6.0 / np.sin(geom.bearings_rad)
+    expected = np.where(geom.bearings_rad > 0, geom.ranges_m[:, None] < start[None, :], True)
+    np.testing.assert_array_equal(mask, expected)
+    assert 0 < (~mask).sum() < mask.size // 4  # far left corner only
+
+
+@pytest.mark.parametrize("preset", ["default", "thesis"])
+def test_mask_removes_sonar_fixed_glare(preset):
+    # Bright content fixed to the sonar beyond the surface range (like the surface return,
+    # thesis Fig. 7-5) pulls the shift towards zero; masked, the hull's motion is recovered.
+    geom = SonarGeometry(fov_deg=120.0, n_beams=256, n_range_bins=256, range_min_m=1.0,
+                         range_max_m=6.0)
+    rng = np.random.default_rng(7)
+    tex = texture(rng, (1400, 1400), sigma=4.0)
+    mask = waterline_mask(geom, np.array([0.0, 1.0, 0.0]), 2.5, 0.0, np.deg2rad(20.0))
+    glare = 20.0 * texture(rng, geom.shape, sigma=2.0, contrast=1.5) * ~mask
+    p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01) + glare
+    p2 = polar_view(tex, geom, 0.06, 0.0, 0.0, 0.01) + glare  # forward 6 cm
+    plain = register_sonar(p1, p2, geom, preset, width_px=512)
+    masked = register_sonar(p1, p2, geom, preset, width_px=512, mask=mask)
+    # Measured: plain x 3.0 cm (default) and 0.0 cm (thesis); masked 5.97 / 5.91 cm.
+    assert plain.x_m < 0.045
+    assert masked.x_m == pytest.approx(0.06, abs=0.002)
+    assert abs(masked.y_m) < 0.008 and abs(masked.dtheta_rad) < np.deg2rad(0.2)
+    with pytest.raises(HullSlamError, match="mask has shape"):
+        register_sonar(p1, p2, geom, preset, width_px=512, mask=mask[:-1])
+    with pytest.raises(HullSlamError, match="every bin is masked"):
+        register_sonar(p1, p2, geom, preset, width_px=512, mask=np.zeros_like(mask))

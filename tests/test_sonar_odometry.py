@@ -8,9 +8,12 @@ import yaml
 from click.testing import CliRunner
 
 from hullslam.cli import main
-from hullslam.frontend.sonar_odometry import body_motion
+from hullslam.config.frontend import SonarOdometryConfig
+from hullslam.frontend.sonar_odometry import body_motion, is_standstill, run_sonar_odometry
 from hullslam.geometry import se3
 from hullslam.io.csvio import read_table
+from hullslam.io.recording import RecordingWriter, open_recording
+from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 
 STRAIGHT = {
     "name": "odometry_test",
@@ -61,7 +64,7 @@ def straight_run(tmp_path_factory):
 
 def test_run_folder_contract(straight_run):
     for name in ("config.yaml", "run.json", "trajectory_est.tum", "trajectory_gt.tum",
-                 "metrics.json", "registrations.csv", "report.md", "plots/psr.png",
+                 "metrics.json", "registrations.csv", "report.html", "plots/psr.png",
                  "plots/velocity.png", "plots/trajectory.png"):
         assert (straight_run / name).exists(), name
     table = read_table(straight_run / "registrations.csv",
@@ -136,3 +139,111 @@ def test_too_few_frames_is_one_line(oculus_rec, tmp_path):
                                        "--set", "sonar_odometry.n_f=5"])
     assert result.exit_code == 1 and "needs at least 6" in result.output
     assert not (tmp_path / "r").exists()
+
+
+# --- standstill ----------------------------------------------------------------------------
+
+
+def write_resting_recording(out, wheel_speed_mps: float, up_body=(0.0, -1.0, 0.0),
+                            depth_m: float | None = None):
+    """13 frames rendered at one pose on the flat side (new speckle each), encoders reading
+    ``wheel_speed_mps`` with their noise, the gyro at rest, the accelerometer reading g along
+    ``up_body`` (heading +s on the port side: up is to the right), a depth.csv if given."""
+    from hullslam.config.schema import ScenarioConfig
+    from hullslam.hull.objects import build_objects
+    from hullslam.sim.appearance import Appearance
+    from hullslam.sim.sonar import SonarRenderer
+
+    cfg = ScenarioConfig()
+    hull = cfg.hull.build()
+    objs = build_objects(cfg.world, hull)
+    app = Appearance(cfg.world, hull, objs, rng=np.random.default_rng(0))
+    ren = SonarRenderer(cfg.sonar, hull, objs, app, rng=np.random.default_rng(1))
+    rng = np.random.default_rng(2)
+    writer = RecordingWriter(out, cfg.sonar.geometry(), 10.0)
+    for k in range(13):
+        writer.add_frame(0.1 * k, ren.render(100.0, 12.0, 0.0, 0.1 * k, rng).image)
+    t = np.arange(0.0, 1.25, 0.05)
+    speed = [wheel_speed_mps + rng.normal(0.0, 0.002, t.size) for _ in range(3)]
+    writer.write_wheels(WheelSeries(t, *speed, np.zeros(t.size)))
+    ti = np.arange(0.0, 1.25, 0.01)
+    accel = np.tile(9.81 * np.asarray(up_body), (ti.size, 1))
+    writer.write_imu(ImuSeries(ti, rng.normal(0.0, 0.003, (ti.size, 3)), accel, None))
+    if depth_m is not None:
+        writer.write_depth(DepthSeries(t, np.full(t.size, depth_m)))
+    return open_recording(writer.commit())
+
+
+@pytest.fixture(scope="module")
+def resting(tmp_path_factory):
+    return write_resting_recording(tmp_path_factory.mktemp("rest") / "rec", 0.0)
+
+
+def test_standstill_gives_zero_motion(resting):
+    cfg = SonarOdometryConfig(n_f=3)
+    still = run_sonar_odometry(resting, cfg)
+    assert still.standstill.all() and still.accepted.all()
+    np.testing.assert_array_equal(still.trajectory.position, 0.0)
+    cov = still.constraints[0].cov  # Pose3 tangent order: rotation first
+    assert cov[2, 2] == pytest.approx(np.deg2rad(cfg.standstill_sigma_yaw_deg) ** 2)
+    assert cov[3, 3] == pytest.approx(cfg.standstill_sigma_m**2)
+    # Without the detector the registration noise is integrated: the estimate wanders.
+    drift = run_sonar_odometry(resting, cfg.model_copy(update={"standstill": False}))
+    assert not drift.standstill.any()
+    assert np.linalg.norm(drift.trajectory.position[-1]) > 1e-4
+
+
+def test_standstill_needs_every_sensor_to_agree(resting, tmp_path):
+    cfg = SonarOdometryConfig(n_f=3)
+    t1, t2 = float(resting.frame_t[0]), float(resting.frame_t[3])
+    small, cov = np.array([0.001, -0.0005]), np.eye(2) * 0.002**2
+    assert is_standstill(resting, cfg, t1, t2, small, cov)
+    assert not is_standstill(resting, cfg, t1, t2, np.array([0.02, 0.0]), cov)  # sonar moved
+    turning = cfg.model_copy(update={"standstill_yaw_rate_deg_s": 0.01})  # gyro noise exceeds
+    assert not is_standstill(resting, turning, t1, t2, small, cov)
+    # Wheels that turn while the robot stays (full slip) are not a standstill.
+    slipping = write_resting_recording(tmp_path / "slip", 0.1)
+    assert not is_standstill(slipping, cfg, t1, t2, small, cov)
+    assert not run_sonar_odometry(slipping, cfg).standstill.any()
+
+
+# --- waterline -----------------------------------------------------------------------------
+
+NEAR_WATERLINE = {  # weld-line dataset 4 (6.5 m depth, surface in view), 2 m of it
+    "name": "waterline_test",
+    "seed": 4,
+    "hull": {"length_m": 382.0, "beam_m": 124.0, "draft_m": 25.0, "bilge_radius_m": 3.0},
+    "world": {"bilge_keel": False, "fouling": {"level": 0.35, "patch_scale_m": 2.0,
+                                               "contrast": 0.3}},
+    "mission": {"type": "straight", "start": {"s_m": 180.0, "g_m": 6.5, "yaw_deg": 180.0},
+                "length_m": 2.0, "speed_mps": 0.13},
+}
+
+
+def test_waterline_mask_keeps_the_heading(tmp_path):
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(NEAR_WATERLINE))
+    assert run("simulate", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "rec")).exit_code == 0
+    rec = open_recording(tmp_path / "rec")
+    masked = run_sonar_odometry(rec, SonarOdometryConfig())
+    plain = run_sonar_odometry(rec, SonarOdometryConfig(waterline_mask=False))
+    assert np.all(masked.masked_pct > 1.0) and np.all(plain.masked_pct == 0.0)
+    gt = rec.groundtruth.at(masked.trajectory.t)
+
+    def heading_error_deg(result):
+        return abs(np.rad2deg(se3.yaw_of(se3.inverse(se3.from_quat(gt.position, gt.quat)[-1])
+                                         @ se3.from_quat(result.trajectory.position,
+                                                         result.trajectory.quat)[-1])))
+
+    # Measured over these 59 pairs: 9.6 deg unmasked (the surface drags the heading by about
+    # 0.17 deg per pair, 44 deg over 10 m), 0.4 deg masked (5 % of the bins).
+    assert heading_error_deg(plain) > 4.0
+    assert heading_error_deg(masked) < 1.0
+
+
+def test_pairs_that_see_mostly_water_are_rejected(tmp_path):
+    # Depth and attitude say the sonar looks up at the surface 0.2 m above: every beam climbs
+    # and meets it within the 0.5 m margin, so no bin shows the hull for sure.
+    rec = write_resting_recording(tmp_path / "rec", 0.05, up_body=(0.0, 0.0, 1.0), depth_m=0.2)
+    result = run_sonar_odometry(rec, SonarOdometryConfig(n_f=3))
+    assert set(result.reason) == {"waterline"} and not result.accepted.any()
+    assert np.all(result.masked_pct > 75.0)

@@ -14,7 +14,9 @@ cv2.phaseCorrelate (with and without cv2.createHanningWindow), hullslam ``thesis
 ``--sonar``: rotation + translation (``register_sonar``) on frames of the real renderer
 (``hullslam.sim.sonar``, default scenario config: hull, world, sonar with speckle looks 1 and
 persistence 0.7), robot on the flat port side, random small motions (forward 0..6 cm,
-sideways +-4 cm, yaw +-1.2 deg) between two frames.
+sideways +-4 cm, yaw +-1.2 deg) between two frames. At g = 6 m the water surface is in view
+(the renderer's waterline reflections); "default, waterline mask" masks the bins that can
+see it (``geometry.sonar.waterline_mask``, as sonar odometry does from depth and IMU).
 
 Usage (from the repository root):
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 \
@@ -38,7 +40,12 @@ import numpy as np  # noqa: E402
 from skimage.registration import phase_cross_correlation  # noqa: E402
 
 from hullslam.frontend.registration import register, register_sonar  # noqa: E402
-from hullslam.geometry.sonar import SonarGeometry, cartesian_maps, polar_to_cartesian  # noqa: E402
+from hullslam.geometry.sonar import (  # noqa: E402
+    SonarGeometry,
+    cartesian_maps,
+    polar_to_cartesian,
+    waterline_mask,
+)
 
 cv2.setNumThreads(1)
 
@@ -236,7 +243,10 @@ def sonar_run(n_pairs: int, seed: int, poses: tuple[tuple[float, float], ...] = 
             rot = np.array([[np.cos(dth), -np.sin(dth)], [np.sin(dth), np.cos(dth)]])
             truth = np.r_[np.array([dx, dy]) + rot @ mount - mount, dth]  # sonar 2 in sonar 1
             pairs.append((f1, f2, truth))
-        for name, kw in variants.items():
+        # Heading +s on the port flat side: up is the body's -y, the depth is g.
+        mask = waterline_mask(geom, np.array([0.0, -1.0, 0.0]), g0, 0.5,
+                              np.deg2rad(geom.elevation_width_deg))
+        for name, kw in (variants | {"default, waterline mask": dict(mask=mask)}).items():
             e_th, e_t, z_th, z_t, times = [], [], [], [], []
             for f1, f2, truth in pairs:
                 t0 = time.perf_counter()

@@ -35,7 +35,10 @@ def odometry_metrics(result: SonarOdometryResult, rec: Recording) -> dict[str, M
         # The thesis's "precision" (Table 7-4): share of registrations with PSR >= threshold.
         "precision_psr_pct": Metric(100.0 * float(np.mean(result.psr >= result.psr_min)), "%"),
         **{f"rejected_{r}": Metric(int(np.sum(reasons == r)), "count")
-           for r in ("psr", "speed", "yaw_rate", "gyro", "wheels")},
+           for r in ("psr", "speed", "yaw_rate", "gyro", "wheels", "waterline")},
+        "standstill_pairs": Metric(int(np.sum(result.standstill)), "count"),
+        # Mean share of the polar bins masked as seeing the water surface (waterline).
+        "waterline_masked_pct": Metric(float(np.mean(result.masked_pct)), "%"),
         "distance_est_m": Metric(float(path_length(result.trajectory.position)[-1]), "m"),
         **timing_summary(result.time_ms, "registration_time"),
     }

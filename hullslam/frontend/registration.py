@@ -22,6 +22,11 @@ Two presets (``PRESETS``):
   rotation (thesis App. C-1-3, by a cached cv2.remap map: a turn on the spot is a pure column
   shift), then rotation and translation refined jointly by a rigid ECC fit of the fans so
   that sideways motion does not read as rotation.
+
+``register_sonar`` takes an optional polar bin mask (e.g. the bins that can see the water
+surface, ``geometry.sonar.waterline_mask``): masked bins get no weight in any correlation
+(``default``: the taper windows are shaped to the mask; ``thesis``: its edge masks are).
+Either preset can measure the rotation about the sonar or about the robot's centre.
 """
 
 from __future__ import annotations
@@ -226,7 +231,8 @@ def register(img1: np.ndarray, img2: np.ndarray, *, polar: bool, preset: str = "
 
 def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeometry,
                    preset: str = "default", *, width_px: int = 1024,
-                   refine: bool | None = None) -> SonarRegistration:
+                   refine: bool | None = None, mask: np.ndarray | None = None,
+                   centre: str | None = None) -> SonarRegistration:
     """Rotation and translation of the sonar between two polar frames (Fig. 6-11).
 
     The rotation comes from the column (bearing) shift of polar images; frame 2 is then
@@ -245,12 +251,21 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
         width_px: width of the Cartesian fan used for the translation, px.
         refine: ``default`` only: joint rigid ECC refinement (``_refine_rigid``); None
             takes the preset's ``sonar_refine``.
+        mask: optional (n_range_bins, n_beams) bool in the polar layout, True where both
+            frames show content that moves with the hull; the rest (e.g. the water surface
+            and its reverberation, ``geometry.sonar.waterline_mask``) gets no weight in any
+            correlation. None: every bin.
+        centre: centre of the polar images the rotation is measured on: "robot" (the
+            robot's centre of rotation, thesis App. C-1-3) or "sonar" (the sonar's own
+            polar images, thesis Fig. 6-11). None: the preset's, "sonar" for ``thesis``
+            (as the thesis ran it), "robot" for ``default``.
 
     Returns:
         The SonarRegistration (sonar frame 2 in sonar frame 1).
 
     Raises:
-        HullSlamError: unknown preset, or images that do not match the geometry.
+        HullSlamError: unknown preset, images that do not match the geometry, a mask of
+            another shape or with no bin left, or an unknown centre.
     """
     t0 = time.perf_counter()
     params = get_preset(preset)
@@ -259,31 +274,70 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
         raise HullSlamError(
             f"polar image has shape {a.shape}, the sonar geometry says {geometry.shape}"
         )
+    if mask is not None and np.shape(mask) != a.shape:
+        raise HullSlamError(f"mask has shape {np.shape(mask)}, the polar images {a.shape}")
+    valid = None if mask is None or np.all(mask) else np.ascontiguousarray(mask, dtype=bool)
+    if valid is not None and not valid.any():
+        raise HullSlamError("mask: every bin is masked, nothing left to register")
+    if centre is None:
+        centre = "sonar" if isinstance(params, ThesisPreset) else "robot"
+    if centre not in ("robot", "sonar"):
+        raise HullSlamError(f"unknown rotation centre {centre!r}; known: robot, sonar")
+    # The robot-centred grid of a sonar mounted at the robot centre is the sonar-centred one.
+    centred = geometry if centre == "robot" else replace(geometry, mount_x_m=0.0,
+                                                          mount_y_m=0.0)
     ground = isinstance(params, DefaultPreset) and params.ground_plate
     map_col, map_row, res = cartesian_maps(geometry, width_px, ground)
 
     if isinstance(params, ThesisPreset):
-        rot = _register_thesis(a, b, params.polar, polar=True, mask=None)
-        dtheta, dtheta_dtx = rotation_of_column_shift(geometry, rot.tx_px)
+        polar_mask = fan_mask = None
+        if valid is not None:
+            # The thesis's masks, shrunk and blurred from the data area, with the masked bins
+            # taken out of it (the polar border mask blanks the one-pixel frame too). Its
+            # Gaussian reaches 2 n beyond the area: eroded by that, a masked bin gets weight 0.
+            polar_mask = _erode(valid, 2 * _thesis_mask_px(params.polar, a.shape))
+            polar_mask[[0, -1], :] = polar_mask[:, [0, -1]] = False
+            fan_mask = _polar_mask_on_fan(valid, map_col, map_row)
+            fan_mask = _erode(fan_mask, 2 * _thesis_mask_px(params.cartesian, fan_mask.shape))
+        if centre == "sonar":
+            rot = _register_thesis(a, b, params.polar, polar=True, mask=polar_mask)
+            dtheta, dtheta_dtx = rotation_of_column_shift(geometry, rot.tx_px)
+        else:
+            # App. C-1-3: polar images recomputed about the robot's centre of rotation (full
+            # resolution); their data area is not rectangular, so it gets the fan recipe.
+            grid = robot_polar_grid(geometry, 0, False)
+            area = grid.valid
+            if valid is not None:
+                area = area & (_decimated_robot_polar(_erode(valid, 2 * _thesis_mask_px(
+                    params.polar, a.shape)).astype(np.float32), grid) > 0.5)
+            rot = _register_thesis(_decimated_robot_polar(a, grid),
+                                   _decimated_robot_polar(b, grid), params.polar, polar=False,
+                                   mask=area)
+            dtheta_dtx = grid.spacing_rad
+            dtheta = rot.tx_px * dtheta_dtx
         col2 = _rotated_fan_columns(geometry, width_px, dtheta)
         fan1 = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         fan2 = cv2.remap(b, col2, map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        trans = _register_thesis(fan1, fan2, params.cartesian, polar=False, mask=None)
+        trans = _register_thesis(fan1, fan2, params.cartesian, polar=False, mask=fan_mask)
         refined = False
     else:
         pp, pcart = params.polar, params.cartesian
         # Log and fixed-pattern removal once, in the sonar's polar domain where the range
         # profile and the beam gains are separable; every later step uses the cleaned images.
-        a, b = _condition(a, None, pp), _condition(b, None, pp)
-        grid = robot_polar_grid(geometry, pp.pyramid_levels, ground)
+        a, b = _condition(a, valid, pp), _condition(b, valid, pp)
+        grid = robot_polar_grid(centred, pp.pyramid_levels, ground)
         a_dec, b_dec = _decimate(a, pp.pyramid_levels), _decimate(b, pp.pyramid_levels)
         rp1 = _decimated_robot_polar(a_dec, grid)
-        rot_window = _grid_window(geometry, pp, ground)
         fan1_full = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR,
                               borderMode=cv2.BORDER_REPLICATE)
         fan1 = _decimate(fan1_full, pcart.pyramid_levels)
-        fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
-                                 _taper_px(fan1.shape, pcart), ground)
+        if valid is None:
+            rot_window = _grid_window(centred, pp, ground)
+            fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
+                                     _taper_px(fan1.shape, pcart), ground)
+        else:
+            rot_window, fan_window = _masked_windows(np.packbits(valid).tobytes(), centred,
+                                                     params, width_px)
         rot = _correlate_default(rp1, _decimated_robot_polar(b_dec, grid), rot_window, pp)
         dtheta = rot.tx_px * grid.spacing_rad
         # Replicating the edge beam fills the wedge rotated out of the field of view; the
@@ -487,7 +541,7 @@ def _rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
 def _register_thesis(a: np.ndarray, b: np.ndarray, p: ThesisParams, *, polar: bool,
                      mask: np.ndarray | None) -> Registration:
     """Appendix C-1-1 with the filters of Section 6-2, on float32 images."""
-    n_px = int(round(p.mask_fraction * max(a.shape)))
+    n_px = _thesis_mask_px(p, a.shape)
     masks = []
     for img in (a, b):
         if polar and mask is None:
@@ -518,6 +572,19 @@ def _register_thesis(a: np.ndarray, b: np.ndarray, p: ThesisParams, *, polar: bo
     ratio = pc.secondary_peak_ratio(surface, ri % h, ci % w, max(2, int(np.ceil(1.0 / fc))))
     return Registration(tx_px=float(tx), ty_px=float(ty), psr=psr, fc=fc, cov=cov, time_ms=0.0,
                         peak_ratio=ratio)
+
+
+def _thesis_mask_px(p: ThesisParams, shape: tuple[int, ...]) -> int:
+    """Edge mask size n of the thesis (n_m of the larger image side), px."""
+    return int(round(p.mask_fraction * max(shape)))
+
+
+def _erode(valid: np.ndarray, n_px: int) -> np.ndarray:
+    """A bool mask with every pixel closer than n_px (Euclidean) to a False pixel removed."""
+    if n_px < 1:
+        return valid
+    m = valid.astype(np.uint8)
+    return cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) > n_px
 
 
 # --------------------------------------------------------------------------------------------
@@ -798,6 +865,34 @@ def _grid_window(geometry: SonarGeometry, p: DefaultParams, ground: bool = False
     """Taper window of the robot-centred polar grid's valid cells (working level)."""
     valid = robot_polar_grid(geometry, p.pyramid_levels, ground).valid
     return pc.taper_window(valid, _taper_px(valid.shape, p))
+
+
+def _polar_mask_on_fan(valid: np.ndarray, map_col: np.ndarray, map_row: np.ndarray
+                       ) -> np.ndarray:
+    """A polar bin mask (n_range_bins, n_beams) on the Cartesian fan of the maps: bool,
+    True inside the fan where the nearest polar bin is True."""
+    on_fan = cv2.remap(valid.view(np.uint8), map_col, map_row, cv2.INTER_NEAREST,
+                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return (on_fan > 0) & (map_col >= 0)
+
+
+@lru_cache(maxsize=32)
+def _masked_windows(bits: bytes, geometry: SonarGeometry, params: DefaultPreset, width_px: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Taper windows (robot-centred polar grid, Cartesian fan; working level) of the data
+    area with a polar bin mask taken out, cached on the mask's bits: the mask follows the
+    depth and attitude, which change slowly. The grid is centred on ``geometry``'s mount."""
+    pp, pcart, ground = params.polar, params.cartesian, params.ground_plate
+    valid = np.unpackbits(np.frombuffer(bits, np.uint8), count=geometry.shape[0]
+                          * geometry.shape[1]).reshape(geometry.shape).astype(bool)
+    grid = robot_polar_grid(geometry, pp.pyramid_levels, ground)
+    dec = _decimate_mask(valid, pp.pyramid_levels).view(np.uint8)
+    on_grid = cv2.remap(dec, grid.map_col, grid.map_row, cv2.INTER_NEAREST,
+                        borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0
+    rot_window = pc.taper_window(on_grid & grid.valid, _taper_px(grid.valid.shape, pp))
+    map_col, map_row, _ = cartesian_maps(geometry, width_px, ground)
+    fan = _decimate_mask(_polar_mask_on_fan(valid, map_col, map_row), pcart.pyramid_levels)
+    return rot_window, pc.taper_window(fan, _taper_px(fan.shape, pcart))
 
 
 @lru_cache(maxsize=16)

@@ -171,3 +171,71 @@ def rotation_of_column_shift(geometry: SonarGeometry, tx_beams: float) -> tuple[
     dtheta = float(np.mean(b[keep] - np.interp(moved[keep], cols, b)))
     spacing = float(np.mean(-np.gradient(b)[keep]))
     return dtheta, spacing
+
+
+def sonar_up(geometry: SonarGeometry, up_body: np.ndarray) -> np.ndarray:
+    """The upward unit vector (3,) in the sonar frame from the one in the body frame.
+
+    The sonar frame is the body frame pitched down (towards the hull) by ``tilt_deg`` about y:
+    bRs = Ry(tilt), so u_s = Ry(tilt)^T u_b.
+    """
+    u = np.asarray(up_body, dtype=float)
+    norm = float(np.linalg.norm(u))
+    if u.shape != (3,) or not norm > 0:
+        raise HullSlamError(f"up_body: need a non-zero 3-vector, got {u!r}")
+    c, s = np.cos(np.deg2rad(geometry.tilt_deg)), np.sin(np.deg2rad(geometry.tilt_deg))
+    bRs = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return bRs.T @ (u / norm)
+
+
+def surface_ranges(geometry: SonarGeometry, up_sonar: np.ndarray, depth_m: float,
+                   elevation_half_rad: float) -> np.ndarray:
+    """Nearest slant range at which each beam meets the water surface, m, shape (n_beams,).
+
+    A ray of bearing b and elevation el has the direction d = (cos el cos b, cos el sin b,
+    sin el) in the sonar frame and climbs u . d per metre; the surface ``depth_m`` above the
+    sonar is reached at depth_m / (u . d). The beam spans elevations [-e, e]; the ray that
+    climbs fastest sets the range. u . d = A cos el + B sin el is largest at the elevation
+    closest to atan2(B, A). Beams that never climb give inf; a sonar at or above the surface
+    gives 0 for the beams that climb.
+
+    Args:
+        geometry: the sonar.
+        up_sonar: (3,) upward unit vector in the sonar frame (``sonar_up``).
+        depth_m: depth of the sonar below the surface, m.
+        elevation_half_rad: half the elevation extent e of the beam considered, rad.
+    """
+    b = geometry.bearings_rad
+    u = np.asarray(up_sonar, dtype=float)
+    a_coef = u[0] * np.cos(b) + u[1] * np.sin(b)
+    b_coef = np.full_like(b, u[2])
+    e = float(elevation_half_rad)
+    candidates = [np.clip(np.arctan2(b_coef, a_coef), -e, e), np.full_like(b, -e),
+                  np.full_like(b, e)]
+    climb = np.max([a_coef * np.cos(el) + b_coef * np.sin(el) for el in candidates], axis=0)
+    return np.where(climb > 0, max(depth_m, 0.0) / np.maximum(climb, 1e-12), np.inf)
+
+
+def waterline_mask(geometry: SonarGeometry, up_body: np.ndarray, depth_sonar_m: float,
+                   margin_m: float, elevation_half_rad: float) -> np.ndarray:
+    """Polar bins that cannot see the water surface: True where the image shows the hull only.
+
+    Surface reflections and their reverberation tail start where the beam first meets the
+    surface and fill every farther range bin of that beam (thesis Fig. 7-5); they are fixed
+    to the sonar's depth and attitude and move with the waves, not with the hull. The bins
+    from ``margin_m`` (wave height, depth error) before that range on are masked.
+
+    Args:
+        geometry: the sonar.
+        up_body: (3,) upward direction in the body frame (e.g. the mean accelerometer reading).
+        depth_sonar_m: depth of the sonar, m.
+        margin_m: depth margin, m: the mask starts where the surface would be reached if it
+            were ``margin_m`` nearer.
+        elevation_half_rad: half the elevation extent of the beam, rad.
+
+    Returns:
+        (n_range_bins, n_beams) bool, the polar image layout.
+    """
+    start = surface_ranges(geometry, sonar_up(geometry, up_body), depth_sonar_m - margin_m,
+                           elevation_half_rad)
+    return geometry.ranges_m[:, None] < start[None, :]

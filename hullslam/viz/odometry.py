@@ -28,6 +28,10 @@ def plot_velocity(result: SonarOdometryResult, rec: Recording, path: Path) -> Pa
     fig, ax = plt.subplots(figsize=(10, 4), layout="constrained")
     t_mid = 0.5 * (result.t1 + result.t2)
     ax.plot(t_mid, result.speed_mps, ".", ms=3, color="tab:orange", label="sonar")
+    if result.standstill.any():
+        still = result.standstill
+        ax.plot(t_mid[still], np.zeros(int(still.sum())), "|", ms=6, color="tab:green",
+                label="standstill: zero motion emitted")
     if rec.wheels is not None:
         w = rec.wheels
         v = np.nanmin(np.column_stack([w.v_front, w.v_left, w.v_right]), axis=1)
