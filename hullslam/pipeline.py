@@ -75,17 +75,20 @@ from hullslam.viz.run import plot_error_vs_distance, plot_plate_trajectory, plot
 Progress = Callable[[Iterable, int, str], Iterable]
 
 REGISTRATION_COLUMNS = ["t", "tx", "ty", "dtheta", "psr", "accepted", "time_ms", "k1", "k2",
-                        "t1", "psr_rotation", "dx_m", "dy_m", "dyaw_rad", "reason"]
+                        "t1", "psr_rotation", "dx_m", "dy_m", "dyaw_rad", "masked_pct",
+                        "standstill", "reason"]
 
 
 def write_registrations(path: Path, r: SonarOdometryResult) -> None:
     """registrations.csv: t (of the second frame), tx, ty (Cartesian fan px), dtheta (rad),
-    psr, accepted (0/1), time_ms, then the pair, the body motion and the rejection reason."""
+    psr, accepted (0/1), time_ms, then the pair, the body motion, the share of the polar bins
+    masked (waterline, %), standstill (0/1: zero motion emitted) and the rejection reason."""
     rows = [[f"{r.t2[p]:.6f}", f"{r.tx_px[p]:.5f}", f"{r.ty_px[p]:.5f}",
              f"{r.dtheta_rad[p]:.7f}", f"{r.psr[p]:.3f}", int(r.accepted[p]),
              f"{r.time_ms[p]:.2f}", int(r.k1[p]), int(r.k2[p]), f"{r.t1[p]:.6f}",
              f"{r.psr_rotation[p]:.3f}", f"{r.dx_m[p]:.6f}", f"{r.dy_m[p]:.6f}",
-             f"{r.dyaw_rad[p]:.7f}", r.reason[p]] for p in range(len(r.t2))]
+             f"{r.dyaw_rad[p]:.7f}", f"{r.masked_pct[p]:.2f}", int(r.standstill[p]),
+             r.reason[p]] for p in range(len(r.t2))]
     write_rows(path, REGISTRATION_COLUMNS, rows)
 
 
@@ -124,6 +127,7 @@ def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
+    cv2.setNumThreads(config.opencv_threads)
     rec = open_recording(recording)
     cfg = config.sonar_odometry
     with RunWriter(out) as run:
@@ -441,6 +445,7 @@ def _front_ends(config: ExperimentConfig, members: list[_Member], run: RunWriter
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
+    cv2.setNumThreads(config.frontend.opencv_threads)
     rec, ctx = _open_dataset(config, run, progress)
     timings["dataset"] = time.perf_counter() - t0
     own = any(m.own for m in members)

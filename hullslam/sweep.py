@@ -250,7 +250,7 @@ def check_address(scheduler: str) -> None:
 def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator[Any]:
     """A ``distributed.Client``: connected to ``scheduler`` (tcp://HOST:PORT), or to a
     ``LocalCluster`` of ``workers`` processes with one thread each on the loopback interface
-    (closed on exit; OpenCV also limited to one thread, as OMP/MKL/OpenBLAS are by Dask; its
+    (closed on exit; OpenCV's threads are the experiment's ``frontend.opencv_threads``; the
     dashboard on a free port, as several clusters may share a machine).
 
     The local cluster logs errors only: its nanny warns when a worker takes more than 4 s to
@@ -271,7 +271,6 @@ def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator[Any]
         raise HullSlamError(f"--workers {workers}: need at least one worker")
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       host="127.0.0.1", dashboard_address=":0",
-                      env={"OPENCV_FOR_THREADS_NUM": "1"},
                       silence_logs=logging.ERROR) as cluster, \
             Client(cluster, set_as_default=False) as client:
         yield client

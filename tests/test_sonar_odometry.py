@@ -9,7 +9,12 @@ from click.testing import CliRunner
 
 from hullslam.cli import main
 from hullslam.config.frontend import SonarOdometryConfig
-from hullslam.frontend.sonar_odometry import body_motion, is_standstill, run_sonar_odometry
+from hullslam.frontend.sonar_odometry import (
+    body_motion,
+    calibrated_covariance,
+    is_standstill,
+    run_sonar_odometry,
+)
 from hullslam.geometry import se3
 from hullslam.io.csvio import read_table
 from hullslam.io.recording import RecordingWriter, open_recording
@@ -247,3 +252,20 @@ def test_pairs_that_see_mostly_water_are_rejected(tmp_path):
     result = run_sonar_odometry(rec, SonarOdometryConfig(n_f=3))
     assert set(result.reason) == {"waterline"} and not result.accepted.any()
     assert np.all(result.masked_pct > 75.0)
+
+
+def test_calibrated_covariance_scales_and_floors():
+    """D cov D + diag(floors)^2 with D the square roots of the variance factors; the
+    uncalibrated setting (1, 1, 0, 0, 0) returns the covariance unchanged."""
+    cov = np.array([[4e-6, 1e-6, 0.0], [1e-6, 9e-6, 2e-7], [0.0, 2e-7, 1e-6]])
+    plain = SonarOdometryConfig(cov_scale_xy=1.0, cov_scale_yaw=1.0, sigma_floor_x_m=0.0,
+                                sigma_floor_y_m=0.0, sigma_floor_yaw_deg=0.0)
+    np.testing.assert_array_equal(calibrated_covariance(cov, plain), cov)
+    cfg = SonarOdometryConfig(cov_scale_xy=4.0, cov_scale_yaw=9.0, sigma_floor_x_m=0.001,
+                              sigma_floor_y_m=0.002, sigma_floor_yaw_deg=0.0)
+    out = calibrated_covariance(cov, cfg)
+    assert out[0, 0] == pytest.approx(4 * 4e-6 + 1e-6)
+    assert out[1, 1] == pytest.approx(4 * 9e-6 + 4e-6)
+    assert out[0, 1] == pytest.approx(4 * 1e-6)
+    assert out[1, 2] == pytest.approx(6 * 2e-7)  # sqrt(4) * sqrt(9)
+    assert out[2, 2] == pytest.approx(9 * 1e-6)

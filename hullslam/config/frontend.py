@@ -38,6 +38,16 @@ class SonarOdometryConfig(StrictModel):
     max_yaw_rate_deg_s: float = Field(20.0, gt=0, le=360)
     gyro_gate_deg: float | None = Field(1.5, gt=0, le=90)  # |dyaw_sonar - dyaw_gyro| per pair
     wheel_gate_mps: float | None = Field(None, gt=0, le=5)  # |v_sonar - min wheel speed|
+    # Calibration of the body-motion covariance (x, y, yaw) of an accepted pair against ground
+    # truth: the peak-shape covariance times cov_scale_* (variance factors) plus the floors'
+    # squares, per pair. Fitted by maximum likelihood on simulated weld line 1 (10 m), the
+    # 56 deg turn and a bilge lawn-mower, held out on the quickstart, where it takes iSAM2
+    # from 26 to 7 cm ATE (experiments/odometry_consistency). 1, 1, 0, 0, 0: uncalibrated.
+    cov_scale_xy: float = Field(1.155, gt=0, le=1e4)
+    cov_scale_yaw: float = Field(1.54, gt=0, le=1e4)
+    sigma_floor_x_m: float = Field(0.00065, ge=0, le=1)
+    sigma_floor_y_m: float = Field(0.0056, ge=0, le=1)
+    sigma_floor_yaw_deg: float = Field(0.0136, ge=0, le=10)
     sigma_roll_pitch_deg: float = Field(2.0, gt=0, le=90)  # lifting the planar motion to 3-D
     sigma_z_m: float = Field(0.02, gt=0, le=1)
     # Near the waterline the beams that climb towards the surface show its reflections and
@@ -84,3 +94,7 @@ class FrontendConfig(StrictModel):
     """The front-ends of a run (``hullslam odometry --config`` reads this)."""
 
     sonar_odometry: SonarOdometryConfig = SonarOdometryConfig()
+    # OpenCV's threads in the front-ends. 1 makes a run bit-for-bit reproducible on any
+    # machine; 0 = OpenCV's own choice (all cores): faster, but the registrations then differ
+    # at the 1e-7 m level with the number of threads.
+    opencv_threads: int = Field(1, ge=0, le=256)

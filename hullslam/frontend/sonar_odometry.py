@@ -67,6 +67,15 @@ class SonarOdometryResult:
         return np.hypot(self.dx_m, self.dy_m) / (self.t2 - self.t1)
 
 
+def calibrated_covariance(cov: np.ndarray, cfg: SonarOdometryConfig) -> np.ndarray:
+    """The body-motion covariance (3, 3: x m, y m, yaw rad) of a pair with the calibration of
+    ``cfg`` applied: D cov D + diag(floors)^2, D = sqrt of the variance factors."""
+    d = np.sqrt([cfg.cov_scale_xy, cfg.cov_scale_xy, cfg.cov_scale_yaw])
+    floors = np.array([cfg.sigma_floor_x_m, cfg.sigma_floor_y_m,
+                       np.deg2rad(cfg.sigma_floor_yaw_deg)])
+    return d[:, None] * cov * d[None, :] + np.diag(floors ** 2)
+
+
 def body_motion(s1Ts2: np.ndarray, cov_sonar: np.ndarray, mount_xy: tuple[float, float]
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Body motion b1Tb2 (4, 4) and its planar covariance (x, y, yaw) from the sonar's.
@@ -237,6 +246,7 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
         dtheta = gyro if cfg.rotation == "gyro" else reg.dtheta_rad
         s1Ts2 = se3.planar(reg.x_m * forward_scale, reg.y_m, dtheta)
         b1Tb2, cov = body_motion(s1Ts2, reg.cov, mount)
+        cov = calibrated_covariance(cov, cfg)
         dx, dy, dyaw = b1Tb2[0, 3], b1Tb2[1, 3], se3.yaw_of(b1Tb2)
         psr = min(reg.translation.psr, reg.rotation.psr)
         reason = ""
