@@ -118,10 +118,12 @@ def is_standstill(rec: Recording, cfg: SonarOdometryConfig, t1: float, t2: float
     w = rec.wheels
     inside = (w.t > t1) & (w.t <= t2)
     speeds = np.column_stack([w.v_front, w.v_left, w.v_right])[inside]
-    if not np.any(np.isfinite(speeds)):
+    finite = np.isfinite(speeds)
+    n = finite.sum(axis=0)  # readings per encoder (a failed one may have none)
+    if not np.any(n):
         return False
-    with np.errstate(invalid="ignore"):
-        wheel_speed = np.nanmax(np.abs(np.nanmean(speeds, axis=0)))
+    means = np.where(finite, speeds, 0.0).sum(axis=0)[n > 0] / n[n > 0]
+    wheel_speed = np.max(np.abs(means))
     if not wheel_speed < cfg.standstill_speed_mps:
         return False
     gyro = _gyro_yaw(rec, t1, t2)
