@@ -1,13 +1,14 @@
 """``hullslam run`` end to end on a tiny simulated mission: the run folder contract, bounded
 errors per back-end, and one-line start-up errors.
 
-The mission: 1.5 m straight along the port flat side at 6 m depth, 0.2 m/s, a 128 x 256 sonar.
-Measured on it (seed 3): iSAM2 without sonar ATE 2.2 mm RMSE / 3.5 mm max, depth error 3.5 mm;
-odometry_only(wheels) 0.2 mm; dead_reckoning 16 mm RMSE / 27 mm max (min of the three wheel
-speeds: the inner wheels read low). The sonar odometry on these tiny images is not yet usable
-(PSR 15-25, under the default gate of 40, so every pair is rejected; with the gate at 10 it
-accepts 71 % at about 0.05 m error per 0.06 m step): the sonar-enabled run is checked for the
-contract, not for accuracy, and the accuracy bounds are on back-end runs with sonar off.
+The mission: 1.5 m straight along the port flat side at 6 m depth, 0.2 m/s, a 128 x 256 sonar,
+no wheel creep (the bounds are on the fusion against the encoder noise model). Measured on it
+(seed 3, 2026-12-13): iSAM2 without sonar ATE 4.2 mm RMSE / 6.6 mm max, depth error 4.2 mm
+(the depth offset is estimated from the known start pose); odometry_only(wheels) 0.3 mm;
+dead_reckoning 16 mm RMSE / 27 mm max (min of the three wheel speeds: the inner wheels read
+low); iSAM2 with the sonar odometry of these tiny images 15 mm RMSE, every pair accepted. The
+sonar-enabled run is checked for the contract, not for accuracy: these images are far smaller
+than the real sonar's, and the accuracy bounds are on back-end runs with sonar off.
 """
 
 import json
@@ -111,8 +112,8 @@ def isam2_run(world) -> Path:
 def test_isam2_fuses_wheels_imu_depth_and_hull(isam2_run):
     out = isam2_run
     m = metrics(out)
-    # Measured 2.2 mm RMSE, 3.5 mm max: bounds at the wheel model's own 1 sigma floor
-    # (1 % of the distance, 15 mm) and, for depth, at a third of the depth sensor's 1 sigma.
+    # Measured 4.2 mm RMSE, 6.6 mm max: bounds at 1 % of the distance (15 mm) and, for depth,
+    # at the depth sensor's white-noise 1 sigma (30 mm).
     assert m["ate_rmse_m"] < 0.015 and m["ate_max_m"] < 0.02
     assert m["depth_error_max_m"] < 0.03
     assert m["hull_height_max_m"] < 0.01  # the hull-surface prior, sigma 5 mm
