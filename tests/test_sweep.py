@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from test_run import SCENARIO  # the tiny mission of the run tests
 
 from hullslam import HullSlamError
 from hullslam.cli import main
@@ -26,14 +27,6 @@ from hullslam.evaluation.metrics import Metric, read_metrics, write_metrics
 from hullslam.sim.scenario import simulate_recording
 from hullslam.sweep import cell_id, load_sweep, run_sweep, worst_of, write_aggregate
 
-SCENARIO = {
-    "name": "tiny_sweep",
-    "seed": 3,
-    "world": {"bilge_keel": False},
-    "sonar": {"n_beams": 128, "n_range_bins": 256},
-    "mission": {"type": "straight", "start": {"s_m": 100.0, "g_m": 6.0, "yaw_deg": 0.0},
-                "length_m": 1.5, "speed_mps": 0.2},
-}
 NO_SONAR = {"sonar": False}
 # Cheapest back-end: chains the wheel odometry between keyframes.
 WHEELS_ONLY = {"name": "odometry_only", "source": "wheels"}
