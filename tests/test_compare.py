@@ -102,8 +102,12 @@ def test_identical_back_ends_give_identical_runs(multi):
     a, b = multi / "runs" / "isam2", multi / "runs" / "twin"
     assert (a / "trajectory_est.tum").read_text() == (b / "trajectory_est.tum").read_text()
     ma, mb = metrics(a), metrics(b)
-    assert {k: v for k, v in ma.items() if "_ms_" not in k} == \
-        {k: v for k, v in mb.items() if "_ms_" not in k}
+    # Timings and the process's peak memory (which only grows from one back-end to the next)
+    # are measurements of the machine, not results.
+    def results(m):
+        return {k: v for k, v in m.items() if "_ms_" not in k and k != "peak_memory_mb"}
+
+    assert results(ma) == results(mb)
 
 
 @pytest.mark.parametrize(("label", "backend"), [

@@ -30,7 +30,8 @@ SMALLER_IS_BETTER = frozenset({
     "ate_rmse_m", "ate_max_m", "ebu_final_pct", "ebu_midway_pct", "heading_error_final_deg",
     "heading_error_max_deg", "heading_ebu_pct", "depth_error_rms_m", "depth_error_max_m",
     "hull_height_max_m", "backend_warnings"})
-SMALLER_IS_BETTER_PREFIXES = ("rpe_", "backend_update_ms_")  # relative errors, update times
+# Relative errors, aligned ATEs, error build-up at distance markers, update times.
+SMALLER_IS_BETTER_PREFIXES = ("rpe_", "ate_se2_", "ate_se3_", "ebu_at_", "backend_update_ms_")
 # Two ground truths are the same dataset's when they agree within this at common times (m, in
 # the plate); the margin covers interpolating one keyframe-sampled truth at the other's stamps.
 SAME_TRUTH_TOL_M = 0.02
