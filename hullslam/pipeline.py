@@ -288,7 +288,7 @@ def _open_dataset(config: ExperimentConfig, run: RunWriter, progress: Progress
     ds = config.dataset
     lever = config.sources.depth_lever_m
     if ds.scenario is not None:
-        overrides = [] if config.seed is None else [f"seed={config.seed}"]
+        overrides = [*ds.overrides, *([] if config.seed is None else [f"seed={config.seed}"])]
         scenario = load_config(ScenarioConfig, ds.scenario, overrides)
         simulate_recording(scenario, run.path("recording"), progress)
         rec = open_recording(run.path("recording"))

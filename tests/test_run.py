@@ -78,9 +78,12 @@ def run_ok(world, name: str, *extra: str, **sections) -> Path:
 
 
 def test_isam2_with_sonar_from_a_scenario_keeps_the_run_folder_contract(world):
-    """The scenario is simulated into RUN/recording/; keyframes sit at the sonar pair times."""
+    """The scenario, with the dataset's overrides, is simulated into RUN/recording/; keyframes
+    sit at the sonar pair times."""
     path = world["root"] / "isam2_scenario.yaml"
-    path.write_text(yaml.safe_dump({"name": "isam2_scenario", "dataset": {"scenario": "tiny.yaml"},
+    path.write_text(yaml.safe_dump({"name": "isam2_scenario",
+                                    "dataset": {"scenario": "tiny.yaml",
+                                                "overrides": ["sonar.rate_hz=5.0"]},
                                     "frontend": FAST_SONAR}))
     out = world["root"] / "out_isam2_scenario"
     result = cli("run", str(path), "--out", str(out))
@@ -88,6 +91,8 @@ def test_isam2_with_sonar_from_a_scenario_keeps_the_run_folder_contract(world):
     for f in (*RUN_FILES, "registrations.csv", "recording/sonar.yaml"):
         assert (out / f).is_file(), f
     rec = open_recording(out / "recording")
+    assert rec.rate_hz == 5.0
+    np.testing.assert_allclose(np.diff(rec.frame_t), 0.2, atol=1e-6)
     reg = np.genfromtxt(out / "registrations.csv", delimiter=",", names=True)
     est, gt = read_tum(out / "trajectory_est.tum"), read_tum(out / "trajectory_gt.tum")
     np.testing.assert_allclose(est.t, np.concatenate([[reg["t1"][0]], reg["t"]]))
@@ -150,6 +155,8 @@ def test_plate_and_ship_frames_round_trip(world):
 
 @pytest.mark.parametrize(("sections", "expected"), [
     ({"dataset": {"recording": "rec", "scenario": "tiny.yaml"}}, "dataset: give exactly one"),
+    ({"dataset": {"recording": "rec", "overrides": ["sonar.rate_hz=5"]}},
+     "dataset: overrides change a scenario"),
     ({"dataset": {"recording": "rec"}, "backend": {"name": "isam2", "relinearise": 1}},
      "relinearise: unknown key"),  # base.py says backend.isam2.relinearise (the tag)
     ({"dataset": {"recording": "rec"}, "sources": {"sonar": True},

@@ -4,7 +4,10 @@
 # keyframes. Sonar odometry is off (see README.md).
 #   hullslam run experiments/seed_sweep/experiment.yaml --out RUN --set seed=0
 name: seed_sweep_ds1
-dataset: {scenario: weld_line_ds1_light_sonar.yaml}
+# configs/scenarios/weld_line_ds1.yaml with a token sonar (64 x 128 at 2 Hz; nothing reads it).
+dataset:
+  scenario: ../../configs/scenarios/weld_line_ds1.yaml
+  overrides: [sonar.n_beams=64, sonar.n_range_bins=128, sonar.rate_hz=2.0]
 sources: {sonar: false}
 backends:
   - {name: isam2}

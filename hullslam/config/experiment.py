@@ -49,25 +49,33 @@ SOURCE_NAMES = ("sonar", "wheels", "imu", "depth", "hull_surface")
 class DatasetConfig(StrictModel):
     """Exactly one of a recording folder or a scenario YAML simulated into RUN/recording/.
 
-    Relative paths are resolved against the experiment file's folder.
+    Relative paths are resolved against the experiment file's folder. ``overrides``: KEY=VALUE
+    changes of the scenario, as ``hullslam simulate --set`` takes them (e.g.
+    ``[sonar.rate_hz=1.25]``), applied before the experiment's ``seed``.
     """
 
     recording: Path | None = None
     scenario: Path | None = None
+    overrides: tuple[str, ...] = ()
 
     @model_validator(mode="after")
     def _exactly_one(self) -> DatasetConfig:
         if (self.recording is None) == (self.scenario is None):
             raise ValueError("give exactly one of 'recording' (a folder) or 'scenario' (a "
                              "scenario YAML to simulate)")
+        if self.overrides and self.scenario is None:
+            raise ValueError("overrides change a scenario; a recording is read as it is")
+        bad = [o for o in self.overrides if "=" not in o]
+        if bad:
+            raise ValueError(f"overrides: '{bad[0]}' is not KEY=VALUE")
         return self
 
     def resolved(self, base_dir: Path | str) -> DatasetConfig:
         """The same dataset with relative paths made absolute against ``base_dir``."""
         base = Path(base_dir)
-        return DatasetConfig(**{k: (None if p is None else (base / p).resolve())
-                                for k, p in (("recording", self.recording),
-                                             ("scenario", self.scenario))})
+        return self.model_copy(update={k: (None if p is None else (base / p).resolve())
+                                       for k, p in (("recording", self.recording),
+                                                    ("scenario", self.scenario))})
 
 
 class SourcesConfig(StrictModel):
