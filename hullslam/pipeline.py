@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from hullslam import HullSlamError
 from hullslam.backend import BACKENDS, Isam2Backend, check_supported, make_backend
@@ -119,6 +121,17 @@ def register_images(path1: Path | str, path2: Path | str, *, polar: bool, preset
     return out
 
 
+@contextmanager
+def threads(n: int) -> Iterator[None]:
+    """OpenCV and the BLAS limited to ``n`` threads for a run (0: their own choice)."""
+    cv2.setNumThreads(n if n > 0 else -1)  # OpenCV: -1 is its default, 0 would be serial
+    if n == 0:
+        yield
+        return
+    with threadpool_limits(limits=n):
+        yield
+
+
 def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
                  progress: Progress = lambda it, total, label: it) -> str:
     """``hullslam odometry``: sonar odometry over a recording folder into a run folder.
@@ -127,10 +140,9 @@ def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    cv2.setNumThreads(config.opencv_threads)
     rec = open_recording(recording)
     cfg = config.sonar_odometry
-    with RunWriter(out) as run:
+    with threads(config.threads), RunWriter(out) as run:
         timings["open_recording"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         result = run_sonar_odometry(rec, cfg, progress)
@@ -246,11 +258,9 @@ def requested_sources(config: ExperimentConfig) -> dict[str, bool | None]:
 
 @dataclass(frozen=True)
 class DatasetContext:
-    """What the pipeline knows about the robot besides the recording.
-
-    From the scenario when simulated; a recording carries none of it, so the defaults of the
-    schema are used there (and a note says so).
-    """
+    """What the pipeline knows about the robot besides the sensor streams: its calibration
+    (the recording's robot.yaml, else the schema defaults with a note), and the seed of a
+    simulated dataset."""
 
     robot: RobotConfig
     sensors: SensorsConfig
@@ -284,27 +294,26 @@ def ship_to_plate(hull_file: HullFile, hull: Hull, t: np.ndarray, wTb: np.ndarra
 
 def _open_dataset(config: ExperimentConfig, run: RunWriter, progress: Progress
                   ) -> tuple[Recording, DatasetContext]:
-    """Open the recording, or simulate the scenario into RUN/recording/ first."""
+    """Open the recording, or simulate the scenario into RUN/recording/ first; either way the
+    robot's calibration comes from the recording's robot.yaml (the simulator writes it)."""
     ds = config.dataset
-    lever = config.sources.depth_lever_m
+    rec_path, seed = ds.recording, None
     if ds.scenario is not None:
         overrides = [*ds.overrides, *([] if config.seed is None else [f"seed={config.seed}"])]
         scenario = load_config(ScenarioConfig, ds.scenario, overrides)
         simulate_recording(scenario, run.path("recording"), progress)
-        rec = open_recording(run.path("recording"))
-        d = scenario.sensors.depth
-        lever_b = np.array(lever if lever is not None else (d.lever_x_m, d.lever_y_m, d.lever_z_m))
-        return rec, DatasetContext(scenario.robot, scenario.sensors, lever_b, scenario.seed, ())
-    rec = open_recording(ds.recording)
+        rec_path, seed = run.path("recording"), scenario.seed
+    rec = open_recording(rec_path)
     calibration = rec.robot if rec.robot is not None else RobotFile()
-    notes = []
+    lever = config.sources.depth_lever_m
     d = calibration.sensors.depth
+    notes = []
     if lever is None and rec.robot is None:
         notes.append("the depth sensor's lever arm is not in the recording (no robot.yaml): "
                      f"the default ({d.lever_x_m}, {d.lever_y_m}, {d.lever_z_m}) m is used "
                      "(set sources.depth_lever_m)")
     lever_b = np.array(lever if lever is not None else (d.lever_x_m, d.lever_y_m, d.lever_z_m))
-    return rec, DatasetContext(calibration.robot(), calibration.sensors, lever_b, None,
+    return rec, DatasetContext(calibration.robot(), calibration.sensors, lever_b, seed,
                                tuple(notes))
 
 
@@ -445,7 +454,6 @@ def _front_ends(config: ExperimentConfig, members: list[_Member], run: RunWriter
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    cv2.setNumThreads(config.frontend.opencv_threads)
     rec, ctx = _open_dataset(config, run, progress)
     timings["dataset"] = time.perf_counter() - t0
     own = any(m.own for m in members)
@@ -623,7 +631,7 @@ def run_experiment(config: ExperimentConfig, out: Path | str,
     members = _members(config)
     recording = str(Path(out).resolve() / "recording" if config.dataset.scenario is not None
                     else config.dataset.recording)
-    with RunWriter(out) as run:
+    with threads(config.frontend.threads), RunWriter(out) as run:
         shared, use = _front_ends(config, members, run, recording, progress)
         n = len(shared.kt)
         if not config.backends:

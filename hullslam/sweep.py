@@ -250,7 +250,7 @@ def check_address(scheduler: str) -> None:
 def dask_client(workers: int = 1, scheduler: str | None = None) -> Iterator[Any]:
     """A ``distributed.Client``: connected to ``scheduler`` (tcp://HOST:PORT), or to a
     ``LocalCluster`` of ``workers`` processes with one thread each on the loopback interface
-    (closed on exit; OpenCV's threads are the experiment's ``frontend.opencv_threads``; the
+    (closed on exit; OpenCV's and the BLAS's threads are the experiment's ``frontend.threads``; the
     dashboard on a free port, as several clusters may share a machine).
 
     The local cluster logs errors only: its nanny warns when a worker takes more than 4 s to

@@ -94,7 +94,9 @@ class FrontendConfig(StrictModel):
     """The front-ends of a run (``hullslam odometry --config`` reads this)."""
 
     sonar_odometry: SonarOdometryConfig = SonarOdometryConfig()
-    # OpenCV's threads in the front-ends. 1 makes a run bit-for-bit reproducible on any
-    # machine; 0 = OpenCV's own choice (all cores): faster, but the registrations then differ
-    # at the 1e-7 m level with the number of threads.
-    opencv_threads: int = Field(1, ge=0, le=256)
+    # Threads of OpenCV and of the BLAS (numpy's matrix products) during a run; 0 = the
+    # libraries' own choice (all cores). With more than one thread the order of parallel sums
+    # varies and the registrations differ at the 1e-8 m level with the thread count. Not yet
+    # bit for bit between processes even at 1: the sonar odometry still varies at ~1e-7 m
+    # unless PYTHONHASHSEED is fixed (cause not found; with it fixed, runs are identical).
+    threads: int = Field(1, ge=0, le=256)
