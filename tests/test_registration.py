@@ -3,6 +3,8 @@ rotation on polar fans, default vs thesis, covariance calibration."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -88,6 +90,23 @@ def test_uint8_input_and_errors():
     with pytest.raises(HullSlamError, match="shape"):
         register(a, b[:, :-1], polar=True)
     assert set(PRESETS) == {"default", "thesis"}
+
+
+def test_preset_variant_and_fixed_cutoff():
+    """A preset object is used as given (parameter studies); a fixed cut-off replaces the
+    flood fill's and is reported as fc."""
+    rng = np.random.default_rng(4)
+    tex = texture(rng, (128, 256))
+    a, b = tex.astype(np.float32), np.roll(tex, (1, 3), axis=(0, 1)).astype(np.float32)
+    thesis = PRESETS["thesis"]
+    by_object = register(a, b, polar=True, preset=thesis)
+    by_name = register(a, b, polar=True, preset="thesis")
+    assert (by_object.tx_px, by_object.ty_px, by_object.fc) == (by_name.tx_px, by_name.ty_px,
+                                                                by_name.fc)
+    fixed = replace(thesis, polar=replace(thesis.polar, cutoff=0.1))
+    r = register(a, b, polar=True, preset=fixed)
+    assert r.fc == 0.1 and (round(r.tx_px), round(r.ty_px)) == (3, 1)
+    assert register(a, b, polar=True, preset="thesis").fc != 0.1
 
 
 # --- thesis formulas on known answers ------------------------------------------------------

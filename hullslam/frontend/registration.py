@@ -108,6 +108,9 @@ class ThesisParams:
     flood_tolerance: float  # T_flood on the [0, 1] phase-gradient image
     butterworth_order: int  # k_bw
     cov_scale: float  # calibration of the peak-shape covariance (not calibrated: 1)
+    # Butterworth cut-off f_c (as flood_fill_cutoff returns it) instead of the flood fill's:
+    # the thesis's search for the optimal cut-off (Fig. 6-12). None: the flood fill.
+    cutoff: float | None = None
 
 
 @dataclass(frozen=True)
@@ -173,8 +176,11 @@ PRESETS: dict[str, Preset] = {
 }
 
 
-def get_preset(name: str) -> Preset:
-    """The preset called ``name``; HullSlamError naming the known ones otherwise."""
+def get_preset(name: str | Preset) -> Preset:
+    """The preset called ``name`` (a preset object is returned as it is, for parameter
+    studies); HullSlamError naming the known ones otherwise."""
+    if isinstance(name, ThesisPreset | DefaultPreset):
+        return name
     try:
         return PRESETS[name]
     except KeyError:
@@ -183,8 +189,8 @@ def get_preset(name: str) -> Preset:
         ) from None
 
 
-def register(img1: np.ndarray, img2: np.ndarray, *, polar: bool, preset: str = "default",
-             mask: np.ndarray | None = None) -> Registration:
+def register(img1: np.ndarray, img2: np.ndarray, *, polar: bool,
+             preset: str | Preset = "default", mask: np.ndarray | None = None) -> Registration:
     """Translation of the content of ``img1`` to ``img2`` by phase correlation.
 
     Args:
@@ -192,7 +198,7 @@ def register(img1: np.ndarray, img2: np.ndarray, *, polar: bool, preset: str = "
             Cartesian fans are 0 outside the fan.
         polar: True for polar sonar images (polar parameters, rectangular data area), False
             for Cartesian fans.
-        preset: a key of ``PRESETS``.
+        preset: a key of ``PRESETS``, or a preset object (a variant of one, for studies).
         mask: optional (H, W) bool, True where both images hold data. Default: the whole
             image for polar images; for Cartesian fans the pixels > 0 (per image for
             ``thesis``, as in the thesis; in both images for ``default``).
@@ -230,7 +236,7 @@ def register(img1: np.ndarray, img2: np.ndarray, *, polar: bool, preset: str = "
 
 
 def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeometry,
-                   preset: str = "default", *, width_px: int = 1024,
+                   preset: str | Preset = "default", *, width_px: int = 1024,
                    refine: bool | None = None, mask: np.ndarray | None = None,
                    centre: str | None = None) -> SonarRegistration:
     """Rotation and translation of the sonar between two polar frames (Fig. 6-11).
@@ -247,7 +253,7 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
     Args:
         polar1, polar2: (n_range_bins, n_beams) polar images (contract layout), any dtype.
         geometry: the sonar geometry; non-uniform ``bearings_deg`` are interpolated.
-        preset: a key of ``PRESETS``.
+        preset: a key of ``PRESETS``, or a preset object.
         width_px: width of the Cartesian fan used for the translation, px.
         refine: ``default`` only: joint rigid ECC refinement (``_refine_rigid``); None
             takes the preset's ``sonar_refine``.
@@ -556,7 +562,7 @@ def _register_thesis(a: np.ndarray, b: np.ndarray, p: ThesisParams, *, polar: bo
     f2 = sfft.fft2(b * masks[1], workers=1)
     cross = f1 * np.conj(f2)
     c_uv = sfft.fftshift(cross / np.maximum(np.abs(cross), np.finfo(np.float32).tiny))
-    fc = pc.flood_fill_cutoff(c_uv, p.flood_tolerance)
+    fc = pc.flood_fill_cutoff(c_uv, p.flood_tolerance) if p.cutoff is None else p.cutoff
     c_uv = c_uv * pc.butterworth(pc.centred_frequency_radius(c_uv.shape), fc,
                                  p.butterworth_order)
     surface = np.abs(sfft.fftshift(sfft.ifft2(sfft.ifftshift(c_uv), workers=1)))
