@@ -8,7 +8,23 @@ import numpy as np
 import pytest
 import yaml
 
+from hullslam.config import load_config
+from hullslam.config.schema import ScenarioConfig
+from hullslam.sim.scenario import simulate_recording
+
 OCULUS = Path(__file__).parent / "data" / "liboculus_m1200d"
+
+# The tiny mission of the end-to-end tests (test_run, test_compare, test_sweep): 1.5 m straight
+# along the port flat side at 6 m depth, 0.2 m/s, a 128 x 256 sonar, no wheel creep (the run
+# tests bound the fusion against the encoder noise model alone).
+TINY_SCENARIO = {
+    "name": "tiny_run",
+    "seed": 3,
+    "world": {"bilge_keel": False, "creep": {"mean_pct": 0.0, "sd_pct": 0.0, "walk_pct": 0.0}},
+    "sonar": {"n_beams": 128, "n_range_bins": 256},
+    "mission": {"type": "straight", "start": {"s_m": 100.0, "g_m": 6.0, "yaw_deg": 0.0},
+                "length_m": 1.5, "speed_mps": 0.2},
+}
 
 
 def oculus_recording(out: Path) -> Path:
@@ -38,3 +54,23 @@ def oculus_recording(out: Path) -> Path:
 @pytest.fixture
 def oculus_rec(tmp_path: Path) -> Path:
     return oculus_recording(tmp_path / "oculus")
+
+
+@pytest.fixture(scope="session")
+def tiny_recording(tmp_path_factory) -> Path:
+    """The tiny mission's recording, simulated once per session; tests must not change it."""
+    root = tmp_path_factory.mktemp("tiny")
+    (root / "tiny.yaml").write_text(yaml.safe_dump(TINY_SCENARIO))
+    simulate_recording(load_config(ScenarioConfig, root / "tiny.yaml"), root / "rec")
+    return root / "rec"
+
+
+@pytest.fixture(scope="session")
+def tiny_world(tiny_recording):
+    """Fills a test's folder with the tiny scenario (tiny.yaml) and its recording (rec, a link
+    to the session's), so experiments there can name either relatively."""
+    def fill(root: Path) -> Path:
+        (root / "tiny.yaml").write_text(yaml.safe_dump(TINY_SCENARIO))
+        (root / "rec").symlink_to(tiny_recording, target_is_directory=True)
+        return root
+    return fill

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from test_run import FAST_SONAR, RUN_FILES, SCENARIO
+from test_run import FAST_SONAR, RUN_FILES
 
 import hullslam.pipeline as pipeline
 from hullslam import HullSlamError
@@ -23,9 +23,7 @@ from hullslam.cli import main
 from hullslam.config import load_config
 from hullslam.config.base import validate
 from hullslam.config.experiment import ExperimentConfig
-from hullslam.config.schema import ScenarioConfig
 from hullslam.evaluation.compare import compare_runs, same_truth, unique_labels
-from hullslam.sim.scenario import simulate_recording
 from hullslam.trajectory import Trajectory, planar_quat, read_tum, write_tum
 
 COMPARISON_FILES = ("comparison.md", "comparison.csv", "report.html", "plots/trajectories.png",
@@ -45,12 +43,9 @@ def metrics(run: Path) -> dict[str, float]:
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory) -> dict[str, Path]:
-    root = tmp_path_factory.mktemp("compare")
-    scenario = root / "tiny.yaml"
-    scenario.write_text(yaml.safe_dump(SCENARIO))
-    simulate_recording(load_config(ScenarioConfig, scenario), root / "rec")
-    return {"root": root, "scenario": scenario}
+def world(tmp_path_factory, tiny_world) -> dict[str, Path]:
+    root = tiny_world(tmp_path_factory.mktemp("compare"))
+    return {"root": root, "scenario": root / "tiny.yaml"}
 
 
 def write_experiment(world, name: str, **sections) -> Path:

@@ -1,8 +1,9 @@
 """``hullslam run`` end to end on a tiny simulated mission: the run folder contract, bounded
 errors per back-end, and one-line start-up errors.
 
-The mission: 1.5 m straight along the port flat side at 6 m depth, 0.2 m/s, a 128 x 256 sonar,
-no wheel creep (the bounds are on the fusion against the encoder noise model). Measured on it
+The mission (conftest.TINY_SCENARIO): 1.5 m straight along the port flat side at 6 m depth,
+0.2 m/s, a 128 x 256 sonar, no wheel creep (the bounds are on the fusion against the encoder
+noise model). Measured on it
 (seed 3, 2026-12-13): iSAM2 without sonar ATE 4.2 mm RMSE / 6.6 mm max, depth error 4.2 mm
 (the depth offset is estimated from the known start pose); odometry_only(wheels) 0.3 mm;
 dead_reckoning 16 mm RMSE / 27 mm max (min of the three wheel speeds: the inner wheels read
@@ -20,22 +21,10 @@ import yaml
 from click.testing import CliRunner
 
 from hullslam.cli import main
-from hullslam.config import load_config
-from hullslam.config.schema import ScenarioConfig
 from hullslam.io import open_recording
 from hullslam.pipeline import plate_to_ship, ship_to_plate
-from hullslam.sim.scenario import simulate_recording
 from hullslam.trajectory import read_tum
 
-SCENARIO = {
-    "name": "tiny_run",
-    "seed": 3,
-    # No wheel creep: the bounds below check the fusion against the encoder noise model alone.
-    "world": {"bilge_keel": False, "creep": {"mean_pct": 0.0, "sd_pct": 0.0, "walk_pct": 0.0}},
-    "sonar": {"n_beams": 128, "n_range_bins": 256},
-    "mission": {"type": "straight", "start": {"s_m": 100.0, "g_m": 6.0, "yaw_deg": 0.0},
-                "length_m": 1.5, "speed_mps": 0.2},
-}
 FAST_SONAR = {"sonar_odometry": {"width_px": 256}}  # the tiny fan needs no 1024 px grid
 RUN_FILES = ("config.yaml", "run.json", "trajectory_est.tum", "trajectory_gt.tum",
              "metrics.json", "report.html", "plots/trajectory.png", "plots/error.png")
@@ -46,13 +35,10 @@ def cli(*args: str):
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory) -> dict[str, Path]:
-    """The scenario YAML and its recording, simulated once."""
-    root = tmp_path_factory.mktemp("run")
-    scenario = root / "tiny.yaml"
-    scenario.write_text(yaml.safe_dump(SCENARIO))
-    simulate_recording(load_config(ScenarioConfig, scenario), root / "rec")
-    return {"root": root, "scenario": scenario, "recording": root / "rec"}
+def world(tmp_path_factory, tiny_world) -> dict[str, Path]:
+    """A folder with the tiny scenario YAML and its recording (conftest.py)."""
+    root = tiny_world(tmp_path_factory.mktemp("run"))
+    return {"root": root, "scenario": root / "tiny.yaml", "recording": root / "rec"}
 
 
 def experiment(world, name: str, **sections) -> Path:

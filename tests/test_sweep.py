@@ -2,7 +2,7 @@
 table against the cells' own metrics, resuming after an interruption, failing cells, start-up
 errors and refusing a changed sweep.
 
-The cells are tiny: the 1.5 m straight of tests/test_run.py with a 128 x 256 sonar and sonar
+The cells are tiny: the 1.5 m straight of conftest.TINY_SCENARIO with a 128 x 256 sonar and sonar
 odometry off, each a few seconds; the cluster's workers are shared across tests where the test
 is not about the embedded cluster.
 """
@@ -17,14 +17,10 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from test_run import SCENARIO  # the tiny mission of the run tests
 
 from hullslam import HullSlamError
 from hullslam.cli import main
-from hullslam.config import load_config
-from hullslam.config.schema import ScenarioConfig
 from hullslam.evaluation.metrics import Metric, read_metrics, write_metrics
-from hullslam.sim.scenario import simulate_recording
 from hullslam.sweep import cell_id, load_sweep, run_sweep, worst_of, write_aggregate
 
 NO_SONAR = {"sonar": False}
@@ -37,12 +33,9 @@ def cli(*args: str):
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory) -> Path:
-    """A folder with the scenario YAML and its recording (simulated once)."""
-    root = tmp_path_factory.mktemp("sweep")
-    (root / "tiny.yaml").write_text(yaml.safe_dump(SCENARIO))
-    simulate_recording(load_config(ScenarioConfig, root / "tiny.yaml"), root / "rec")
-    return root
+def world(tmp_path_factory, tiny_world) -> Path:
+    """A folder with the tiny scenario YAML and its recording (conftest.py)."""
+    return tiny_world(tmp_path_factory.mktemp("sweep"))
 
 
 @pytest.fixture(scope="module")
