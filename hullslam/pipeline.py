@@ -572,6 +572,9 @@ def _run_backend(member: _Member, shared: _Shared, sources: tuple[str, ...], run
         metrics["sonar_accepted_pct"] = Metric(float(100.0 * np.mean(sonar.accepted)), "%")
     if isinstance(backend, Isam2Backend) and backend.depth_bias_m is not None:
         metrics["depth_offset_est_m"] = Metric(backend.depth_bias_m, "m")
+    if isinstance(backend, Isam2Backend) and len(scale := backend.wheel_scale()[1]):
+        metrics["wheel_scale_est_final_pct"] = Metric(100.0 * float(scale[-1]), "%")
+        metrics["wheel_scale_est_mean_pct"] = Metric(100.0 * float(np.mean(scale)), "%")
     metrics["peak_memory_mb"] = Metric(peak_memory_mb(), "MB")
 
     run.path("config.yaml").write_text(dump_yaml(saved))

@@ -122,6 +122,25 @@ def test_depth_and_hull_priors_pull_a_biased_start_onto_the_hull():
     np.testing.assert_allclose(est.wTb[:, :3, 3], wTb[:, :3, 3], atol=0.03)
 
 
+def test_custom_factors_see_the_linearisation_point_not_copies(monkeypatch):
+    """pybind11 copies a Values that no Python object wraps into every CustomFactor callback
+    (O(variables) per evaluation, the update time then grows with the mission); the back-end
+    holds iSAM2's linearisation point, so every evaluation gets that one object."""
+    from hullslam.backend import factors
+
+    seen = []  # kept alive, so copies could not share an id
+    read = factors._pose
+    monkeypatch.setattr(factors, "_pose", lambda values, key: (seen.append(values),
+                                                                read(values, key))[1])
+    cfg, mission, t, wTb = mission_keyframes("configs/scenarios/quickstart.yaml",
+                                             ["mission.length_m=1"], every=10)
+    sonar = noisy_sonar(wTb, np.array([1e-3] * 3 + [2e-3] * 3), np.random.default_rng(1))
+    be = make_backend(Isam2Config(), hull=mission.hull)
+    run(be, t, lambda k: ([PosePrior(0, wTb[0], np.diag([1e-4] * 6))] if k == 0 else
+                          [sonar[k - 1]]) + [HullSurfacePrior(k, 0.005, 0.01)])
+    assert len(seen) > len(t) and len({id(v) for v in seen}) == 1
+
+
 def test_batch_lm_and_incremental_agree():
     cfg, mission, t, wTb = mission_keyframes("configs/scenarios/turn_56deg.yaml",
                                              ["mission.lead_in_m=0.5", "mission.lead_out_m=0.5"])

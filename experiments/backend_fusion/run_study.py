@@ -100,14 +100,21 @@ CONFIGS: dict[str, tuple[str, tuple[str, ...]]] = {
     "isam2_wheels_imu_no_gravity": ("fusion_isam2", (*only("wheels", "imu"),
                                                      "backend.imu.gravity=false")),
 }
+# The same rows without the wheel-scale (creep) state: the back-end before issue 4's scale
+# state, wheel creep as white noise (6 % per metre); before/after in one table.
+NO_SCALE = ("backend.wheel_scale.estimate=false",)
+CONFIGS |= {f"{c}_no_scale": (CONFIGS[c][0], (*CONFIGS[c][1], *NO_SCALE))
+            for c in ("isam2_wheels_imu", "isam2_sonar_wheels_imu", "isam2_all")}
 TABLE_CONFIGS = tuple(c for c in CONFIGS if c != "isam2_wheels_imu_no_gravity")
 # The 1 km mission has ~1100 keyframes: the baselines and the fusion rows only (with the
 # hull-surface prior one iSAM2 run took 11 min on the loaded machine, against 36 s of
 # back-end for wheels + IMU).
 LAWNMOWER_CONFIGS = ("dead_reckoning", "odometry_only_wheels", "odometry_only_sonar",
-                     "isam2_wheels_imu", "isam2_sonar_wheels_imu", "isam2_all")
+                     "isam2_wheels_imu", "isam2_sonar_wheels_imu", "isam2_all",
+                     "isam2_wheels_imu_no_scale", "isam2_sonar_wheels_imu_no_scale",
+                     "isam2_all_no_scale")
 HEADING_CONFIGS = ("dead_reckoning", "odometry_only_wheels", "isam2_wheels_imu_no_gravity",
-                   "isam2_wheels_imu", "isam2_wheels_imu_depth_hull")
+                   "isam2_wheels_imu", "isam2_wheels_imu_depth_hull", "isam2_wheels_imu_no_scale")
 PLAN = {**{d: TABLE_CONFIGS for d in ("ds1", "ds2", "ds3", "ds4")},
         "lawnmower": LAWNMOWER_CONFIGS,
         "heading_side": HEADING_CONFIGS, "heading_bottom": HEADING_CONFIGS}
@@ -229,7 +236,8 @@ def run_seconds(run: Path) -> float:
 def dataset_table(name: str, runs: dict[str, Path]) -> list[str]:
     head = ("| configuration | sources | ATE RMSE (m) | ATE max (m) | error build-up midway (%) "
             "| error build-up final (%) | heading error final (deg) | heading error max (deg) "
-            "| distance est / true (m) | keyframes | warnings | run time (s) |")
+            "| distance est / true (m) | wheel scale est final / mean (%) | keyframes "
+            "| warnings | run time (s) |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for config, run in runs.items():
         m = metrics(run)
@@ -238,6 +246,9 @@ def dataset_table(name: str, runs: dict[str, Path]) -> list[str]:
         cells += [fmt(m.get("ebu_final_pct")), fmt(m.get("heading_error_final_deg")),
                   fmt(m.get("heading_error_max_deg")),
                   f"{fmt(m.get('distance_est_m'))} / {fmt(m.get('distance_true_m'))}",
+                  f"{fmt(m.get('wheel_scale_est_final_pct'))} / "
+                  f"{fmt(m.get('wheel_scale_est_mean_pct'))}"
+                  if "wheel_scale_est_final_pct" in m else "-",
                   str(m.get("n_keyframes")), str(m.get("backend_warnings")),
                   fmt(run_seconds(run), 0)]
         lines.append("| " + " | ".join(cells) + " |")
@@ -380,6 +391,13 @@ def write_results(work: Path, runs: dict[tuple[str, str], Path], argv: list[str]
                       if ds.run_sets else ""), ""]
         present = {c: runs[(name, c)] for c in PLAN[name] if (name, c) in runs}
         missing = [c for c in PLAN[name] if c not in present]
+        if "odometry_only_wheels" in present:
+            m = metrics(present["odometry_only_wheels"])
+            lines += [f"The wheel odometry's distance is "
+                      f"{100.0 * (m['distance_est_m'] / m['distance_true_m'] - 1.0):.1f} % "
+                      "longer than the true one (`odometry_only_wheels`: the creep, and slip "
+                      "where the scenario has it), the reference for the estimated wheel "
+                      "scale.", ""]
         if present:
             lines += dataset_table(name, present)
         if missing:

@@ -1,8 +1,9 @@
 """Custom factors of the hull graph, as numpy error functions with analytic Jacobians.
 
-Each ``*_error`` function takes numpy poses and returns (error, Jacobians); the ``*_factor``
-functions wrap them in ``gtsam.CustomFactor``. Pose Jacobians are with respect to GTSAM's Pose3
-retraction T' = T Exp(xi), xi = (omega, v) rotation first, i.e. R' = R Exp(omega), t' = t + R v.
+Each ``*_error`` function takes numpy poses (``scaled_between_error``: gtsam.Pose3, for speed)
+and returns (error, Jacobians); the ``*_factor`` functions wrap them in ``gtsam.CustomFactor``.
+Pose Jacobians are with respect to GTSAM's Pose3 retraction T' = T Exp(xi), xi = (omega, v)
+rotation first, i.e. R' = R Exp(omega), t' = t + R v.
 For that perturbation:  d(R a)/d omega = -R [a]x,  d t/d v = R,  d(R^T b)/d omega = [R^T b]x.
 The tests check every Jacobian against central differences of the same retraction.
 
@@ -173,6 +174,37 @@ def depth_bias_error(wTb: np.ndarray, bias_m: float, lever_b: np.ndarray, depth_
     return err, J, np.ones((1, 1))
 
 
+def scaled_between_error(wTb1: gtsam.Pose3, wTb2: gtsam.Pose3, zeta: np.ndarray, scale: float
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Between residual of an odometry that over-reads by (1 + scale) (6,), with d/d xi1,
+    d/d xi2 (6, 6) and d/d scale (6, 1). The poses are gtsam.Pose3 (this runs on every
+    relinearisation of every wheel factor; GTSAM's own Pose3 algebra is half the cost of
+    numpy matrices here).
+
+    zeta (6,): Log of the measured b1Tb2 (rotation first). Creep scales the wheel speed and the
+    turn rate alike, so a measured increment is Exp((1 + s) xi_true): the prediction un-scales
+    it, Z(s) = Exp(zeta / (1 + s)), and the residual is Log(Z(s)^-1 T1^-1 T2), GTSAM's
+    BetweenFactorPose3 residual at s = 0. With E = Z^-1 T12 and e = Log E:
+    d e/d xi2 = Jr^-1(e); d e/d xi1 = -Jr^-1(e) Ad(T12^-1); and since Z(s + d) = Z(s)
+    Exp(zeta c' d) exactly (same direction), c = 1 / (1 + s): d e/d s = Jr^-1(e) Ad(E^-1) zeta
+    / (1 + s)^2.
+    """
+    T12 = wTb1.between(wTb2)
+    c = 1.0 / (1.0 + scale)
+    E = gtsam.Pose3.Expmap(zeta * c).between(T12)
+    Jinv = gtsam.Pose3.LogmapDerivative(E)
+    J1 = -Jinv @ T12.inverse().AdjointMap()
+    Js = (Jinv @ (E.inverse().AdjointMap() @ zeta) * (c * c))[:, None]
+    return gtsam.Pose3.Logmap(E), J1, Jinv, Js
+
+
+def bounded_scale(u: float, bound: float) -> tuple[float, float]:
+    """The scale s = bound tanh(u / bound) of the state u and ds/du: s = u near 0, never beyond
+    +-bound (creep is a few %; an over-read beyond it is slip, for the robust kernel to see)."""
+    th = math.tanh(u / bound)
+    return bound * th, 1.0 - th * th
+
+
 def bearing_range_error(wTb: np.ndarray, w_l: np.ndarray, bTs: np.ndarray, bearing_rad: float,
                         range_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sonar bearing (left +, about sonar z) and slant range residuals (2,) of a point landmark
@@ -223,6 +255,25 @@ def depth_factor(key: int, depth_m: float, sigma_m: float, lever_b: np.ndarray,
     if bias_key is None:
         return gtsam.CustomFactor(noise, [key], error)
     return gtsam.CustomFactor(noise, [key, bias_key], error_biased)
+
+
+def scaled_between_factor(key1: int, key2: int, scale_key: int, b1Tb2: np.ndarray,
+                          noise: gtsam.noiseModel.Base, bound: float) -> gtsam.CustomFactor:
+    """Odometry from key1 to key2 measured by a source that over-reads by (1 + s), s =
+    ``bounded_scale(u, bound)`` of the 1-vector state u at scale_key (wheel creep); see
+    ``scaled_between_error``."""
+    zeta = np.asarray(gtsam.Pose3.Logmap(gtsam.Pose3(np.asarray(b1Tb2, dtype=float))))
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        k1, k2, ks = this.keys()
+        scale, ds_du = bounded_scale(float(values.atVector(ks)[0]), bound)
+        err, J1, J2, Js = scaled_between_error(values.atPose3(k1), values.atPose3(k2), zeta,
+                                               scale)
+        if H is not None:
+            H[0], H[1], H[2] = J1, J2, Js * ds_du
+        return err
+
+    return gtsam.CustomFactor(noise, [key1, key2, scale_key], error)
 
 
 def hull_surface_factor(key: int, hull: Hull, sigma_height_m: float, sigma_tilt_rad: float,

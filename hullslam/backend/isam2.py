@@ -2,13 +2,18 @@
 
 State: one Pose3 per keyframe, X(k) = wTb in the world frame (the ship frame when the hull is
 known), one Point3 per landmark, L(j), and (``depth_bias.estimate``) one constant depth-sensor
-offset B = b(0), a 1-vector in m, with a prior from the config. No velocity or IMU bias states:
-the IMU enters as a gyro-preintegrated relative rotation plus an accelerometer gravity
-direction (see imu.py).
+offset B = b(0), a 1-vector in m, with a prior from the config, and (``wheel_scale.estimate``)
+the wheel odometry's scale S(k) = u(k), a 1-vector per keyframe with wheel odometry (the wheels
+read (1 + s) x the true motion: creep; s = bound tanh(u / bound)), a prior on the first and a
+random walk between consecutive ones (one constant S for the mission when the walk's sigma is
+0). No velocity or IMU bias states: the IMU enters as a gyro-preintegrated relative rotation
+plus an accelerometer gravity direction (see imu.py).
 
 Constraint -> factor:
   PosePrior          PriorFactorPose3
-  Odometry           BetweenFactorPose3, robust kernel for ``robust_sources`` (default wheels)
+  Odometry           BetweenFactorPose3, robust kernel for ``robust_sources`` (default wheels);
+                     "wheels" with the scale state: CustomFactor with the increment un-scaled
+                     by (1 + s), its covariance's creep floor replaced (WheelScaleConfig)
   LoopClosure        BetweenFactorPose3 with ``loop_closure_robust``
   DepthPrior         CustomFactor on -z of the sensor point (analytic Jacobian), + B if estimated
   HullSurfacePrior   CustomFactor: height along the normal, body z along the normal
@@ -61,6 +66,13 @@ def L(j: int) -> int:
 
 # The depth sensor's offset (m): one constant per mission, see DepthBiasConfig.
 B = gtsam.symbol("b", 0)
+# The odometry source whose scale (creep) is a state, see WheelScaleConfig.
+WHEEL_SOURCE = "wheels"
+
+
+def S(k: int) -> int:
+    """The wheel scale of the wheel factors added with keyframe k (a 1-vector, fraction)."""
+    return gtsam.symbol("s", k)
 
 
 def robust(base: gtsam.noiseModel.Base, cfg: RobustConfig) -> gtsam.noiseModel.Base:
@@ -83,6 +95,7 @@ def isam2_params(cfg: Isam2Config) -> gtsam.ISAM2Params:
     thresholds.insert(("x", np.array([rot] * 3 + [cfg.relinearize_threshold] * 3)))
     thresholds.insert(("l", np.full(3, cfg.relinearize_threshold)))
     thresholds.insert(("b", np.full(1, cfg.relinearize_threshold)))
+    thresholds.insert(("s", np.full(1, cfg.relinearize_threshold)))
     params.setRelinearizeThreshold(thresholds)
     params.relinearizeSkip = cfg.relinearize_skip
     params.enablePartialRelinearizationCheck = cfg.partial_relinearization_check
@@ -115,6 +128,10 @@ class Isam2Backend:
         self._initial = gtsam.Values()  # initial guesses of every variable
         self._landmarks: dict[str, int] = {}
         self._hull_region: list[factors.HullPatch | None] = [None]  # shared by hull factors
+        # Wheel scale states: keyframes that have one, and the latest (key, t_s), which the next
+        # one is linked to by the random walk.
+        self._scale_keyframes: list[int] = []
+        self._scale_last: tuple[int, float] | None = None
         self._isam = self._new_isam()
         self._result: gtsam.Values | None = None  # cached estimate
         self._marginals: gtsam.Marginals | None = None
@@ -157,9 +174,13 @@ class Isam2Backend:
             elif isinstance(c, Odometry | LoopClosure):
                 cfg = (self.config.loop_closure_robust if isinstance(c, LoopClosure) else
                        self.config.robust if c.source in self.config.robust_sources else None)
-                noise = gaussian(c.cov) if cfg is None else robust(gaussian(c.cov), cfg)
+                scale = self._wheel_scale_key(c, keyframe, new, values)
+                cov = c.cov if scale is None else self._wheel_white_cov(c)
+                noise = gaussian(cov) if cfg is None else robust(gaussian(cov), cfg)
                 new.add(gtsam.BetweenFactorPose3(X(c.key1), X(c.key2), gtsam.Pose3(c.b1Tb2),
-                                                 noise))
+                                                 noise) if scale is None else
+                        factors.scaled_between_factor(X(c.key1), X(c.key2), scale, c.b1Tb2,
+                                                      noise, self.config.wheel_scale.bound))
                 placed = placed or (c.key2 == k and c.key1 != k)
             elif isinstance(c, DepthPrior):
                 new.add(factors.depth_factor(X(c.key), c.depth_m, c.sigma_m, c.lever_b,
@@ -183,6 +204,9 @@ class Isam2Backend:
         self._keyframes.append(keyframe)
         self._keys.add(k)
         self._commit(k, new, values, guess, [describe(c) for c in constraints])
+        if values.exists(S(k)) and self._initial.exists(S(k)):  # made here, not rolled back
+            self._scale_keyframes.append(k)
+            self._scale_last = (S(k), keyframe.t_s)
 
     def estimate(self) -> Estimate:
         result = self._values()
@@ -208,6 +232,15 @@ class Isam2Backend:
         result = self._values()
         return float(result.atVector(B)[0]) if result.exists(B) else None
 
+    def wheel_scale(self) -> tuple[np.ndarray, np.ndarray]:
+        """The estimated wheel scale: keyframe keys (K,) that have a state and s (K,), the
+        fraction the wheels over-read (0.06 = 6 %); empty without the state (``wheel_scale.
+        estimate`` off, or no wheel odometry). With a constant scale (no walk) K = 1."""
+        result, bound = self._values(), self.config.wheel_scale.bound
+        keys = np.array(self._scale_keyframes, dtype=int)
+        return keys, np.array([factors.bounded_scale(float(result.atVector(S(int(k)))[0]),
+                                                     bound)[0] for k in keys])
+
     def graph_error(self) -> float:
         """The graph's error 0.5 sum |whitened residual|^2 (robust: the kernels' cost) at the
         current estimate."""
@@ -226,7 +259,14 @@ class Isam2Backend:
 
     # --- internals -----------------------------------------------------------------------------
     def _new_isam(self) -> gtsam.ISAM2:
-        return gtsam.ISAM2(isam2_params(self.config))
+        isam = gtsam.ISAM2(isam2_params(self.config))
+        # When iSAM2 (C++) linearises a CustomFactor, pybind11 hands the Python callback its
+        # linearisation point; a Values that no Python object wraps is COPIED for every call,
+        # O(variables) per factor evaluation: the update time grew linearly with the mission
+        # (benchmarks/backend, section 3). Holding a Python reference to that Values (an
+        # ISAM2 member, stable for the object's life) makes pybind11 pass it by reference.
+        self._theta = isam.getLinearizationPoint()
+        return isam
 
     def _warn(self, key: int, factor: str, message: str) -> None:
         self._warnings.append(BackendWarning(key, factor, message))
@@ -272,6 +312,61 @@ class Isam2Backend:
             graph.add(gtsam.PriorFactorVector(B, np.array([cfg.prior_m]),
                                               gtsam.noiseModel.Isotropic.Sigma(1, cfg.sigma_m)))
         return B
+
+    def _wheel_scale_key(self, c: Constraint, keyframe: Keyframe,
+                         graph: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> int | None:
+        """The scale state of a "wheels" Odometry added with ``keyframe`` (None: not scaled).
+
+        S(k) is made at the first such factor of keyframe k: with the prior if it is the
+        first, else starting at the latest state's estimate and linked to it by the random
+        walk over the time between them. Without a walk the first state is the only one.
+        """
+        cfg = self.config.wheel_scale
+        if not (cfg.estimate and isinstance(c, Odometry) and c.source == WHEEL_SOURCE):
+            return None
+        if self._scale_last is not None and cfg.random_walk_sigma_per_sqrt_s == 0.0:
+            return self._scale_last[0]  # one constant per mission
+        key = S(keyframe.key)
+        if values.exists(key):
+            return key
+        if self._scale_last is None:  # the prior, on the state u: s = bound tanh(u / bound)
+            u0 = np.array([cfg.bound * np.arctanh(cfg.prior_mean / cfg.bound)])
+            values.insert(key, u0)
+            graph.add(gtsam.PriorFactorVector(key, u0, gtsam.noiseModel.Isotropic.Sigma(
+                1, cfg.prior_sigma)))
+            return key
+        last, t_last = self._scale_last
+        values.insert(key, self._vector_of(last))
+        sigma = cfg.random_walk_sigma_per_sqrt_s * np.sqrt(max(keyframe.t_s - t_last, 1e-6))
+        graph.add(gtsam.BetweenFactorVector(last, key, np.zeros(1),
+                                            gtsam.noiseModel.Isotropic.Sigma(1, sigma)))
+        return key
+
+    def _wheel_white_cov(self, c: Odometry) -> np.ndarray:
+        """The wheel covariance (6, 6) with the front-end's creep floor replaced by the
+        residual one (see WheelScaleConfig): x, y (tangent 3, 4) by the chord, yaw (2) by the
+        net turn, which never exceed the distance and the angle the front-end used."""
+        cfg = self.config.wheel_scale
+        drop = cfg.frontend_floor_frac ** 2 - cfg.residual_floor_frac ** 2
+        chord2 = float(c.b1Tb2[0, 3] ** 2 + c.b1Tb2[1, 3] ** 2)
+        turn2 = float(np.sum(factors.so3_log(c.b1Tb2[:3, :3]) ** 2))
+        cov = np.array(c.cov, dtype=float)
+        cov[3, 3] -= drop * chord2
+        cov[4, 4] -= drop * chord2
+        cov[2, 2] -= drop * turn2
+        if np.min(np.linalg.eigvalsh(0.5 * (cov + cov.T))) <= 0.0:
+            raise HullSlamError(
+                f"backend.wheel_scale.frontend_floor_frac: {cfg.frontend_floor_frac} is more "
+                f"than the creep floor in the wheel odometry {c.key1} -> {c.key2}; set it to "
+                "the front-end's WheelModel.floor_frac")
+        return cov
+
+    def _vector_of(self, key: int) -> np.ndarray:
+        if self._result is not None:
+            return np.asarray(self._result.atVector(key))
+        if self.config.batch:
+            return np.asarray(self._initial.atVector(key))
+        return np.asarray(self._isam.calculateEstimateVector(key))
 
     def _fallback_prior(self, k: int, guess: np.ndarray) -> gtsam.NonlinearFactor:
         sig = np.array([self.config.fallback_sigma_rad] * 3 + [self.config.fallback_sigma_m] * 3)

@@ -73,15 +73,63 @@ class DepthBiasConfig(StrictModel):
     sigma_m: float = Field(0.08, gt=0, le=100)
 
 
+class WheelScaleConfig(StrictModel):
+    """The wheel odometry's scale (creep) as a state: wheels read (1 + s) x the true motion.
+
+    Creep is a bias, not white noise: rubber wheels on steel micro-slip, so the encoders
+    over-read the distance and the turn alike by a few % (thesis Table 7-3: 4.8-8.0 %; the
+    simulator, ``world.creep``: 6 +- 1 % per wheel and mission plus a 1 % Gauss-Markov walk with
+    a 20 s correlation time). With ``estimate`` there is one s_k per keyframe that has wheel
+    odometry, each wheel factor k-1 -> k un-scales its increment by (1 + s_k), and consecutive
+    s are linked by a random walk. Without wheel odometry no state is made.
+
+    prior_mean, prior_sigma: prior on the first s (fraction, 0.06 = 6 % over-read). Default
+    uncalibrated: mean 0 and a sigma that covers the thesis's 4.8-8 % within 1 sigma; a
+    calibrated robot would set its measured creep and ~0.01. random_walk_sigma_per_sqrt_s: the
+    walk of s (1/sqrt(s)); a Gauss-Markov walk of sd q and correlation time tau moves like a
+    random walk of q sqrt(2 / tau) over times below tau: 1 % and 20 s give 0.003; 0 makes s one
+    constant per mission. bound: |s| stays below it (s = bound tanh(u / bound) of the state u,
+    so s = u for |u| << bound, and prior and walk are on u): slip of all wheels looks like a
+    scale too, and unbounded the state would explain it (measured: s = 1.45 over a slime
+    patch, the wheels then never rejected); creep of a few % must not reach it.
+
+    The pairing with the front-end: the wheel odometry's covariance carries a floor for the
+    uncalibrated creep (``WheelModel.floor_frac`` and ``floor_turn_frac``, 6 % of the distance
+    and of the angle turned), right for a consumer without this state. With the state the
+    back-end takes over that part: it replaces ``frontend_floor_frac`` by ``residual_floor_frac``
+    in each wheel factor's covariance, the white part the state cannot follow (the creep
+    differs between the wheels, sd 1 %, and the fused speed weighs them differently as the
+    steering changes). The subtraction uses the chord and the net turn of the increment, never
+    more than the front-end added (distance >= chord, angle turned >= net turn).
+    """
+
+    estimate: bool = True
+    prior_mean: float = Field(0.0, ge=-0.5, le=0.5)
+    prior_sigma: float = Field(0.08, gt=0, le=1)
+    random_walk_sigma_per_sqrt_s: float = Field(0.003, ge=0, le=1)
+    frontend_floor_frac: float = Field(0.06, ge=0, le=1)
+    residual_floor_frac: float = Field(0.01, ge=0, le=1)
+    bound: float = Field(0.2, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> WheelScaleConfig:
+        if self.residual_floor_frac > self.frontend_floor_frac:
+            raise ValueError("residual_floor_frac must not exceed frontend_floor_frac")
+        if abs(self.prior_mean) >= 0.9 * self.bound:
+            raise ValueError("prior_mean must lie well inside +-bound")
+        return self
+
+
 class Isam2Config(StrictModel):
     """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
 
     name: Literal["isam2"] = "isam2"
     # Relinearise a variable when its accumulated update exceeds this: m for translations,
-    # landmarks and the depth offset; relinearize_threshold_rad for pose rotations (null = the
-    # same number). Until then its factors keep their Jacobians. The robot moves ~0.2 m per
-    # keyframe and the goal is cm: 1 mm / 0.2 mrad keep iSAM2 within ~2 mm of batch LM on the
-    # hull mission at ~2/3 of the cost of 1e-4 everywhere (benchmarks/backend/README.md).
+    # landmarks and the depth offset, a fraction for the wheel scale (1e-3: 1 mm per m);
+    # relinearize_threshold_rad for pose rotations (null = the same number). Until then its
+    # factors keep their Jacobians. The robot moves ~0.2 m per keyframe and the goal is cm:
+    # 1 mm / 0.2 mrad keep iSAM2 within ~2 mm of batch LM on the hull mission at ~2/3 of the
+    # cost of 1e-4 everywhere (benchmarks/backend/README.md).
     relinearize_threshold: float = Field(1e-3, gt=0, le=10)
     relinearize_threshold_rad: float | None = Field(2e-4, gt=0, le=10)
     relinearize_skip: int = Field(1, ge=1, le=1000)
@@ -106,6 +154,7 @@ class Isam2Config(StrictModel):
     fallback_sigma_m: float = Field(5.0, gt=0, le=1000)
     imu: ImuFactorConfig = ImuFactorConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
+    wheel_scale: WheelScaleConfig = WheelScaleConfig()  # for the "wheels" odometry
     keyframes: KeyframePolicy = KeyframePolicy()
 
 

@@ -52,7 +52,10 @@ class WheelModel:
     floor_frac: translation sigma per metre travelled (unmodelled error), 1 sigma. Its main
     part is creep: rubber wheels on steel micro-slip, so the encoders over-read by a few %
     even without slime (thesis Table 7-3: the minimum of the three read 4.8-8.0 % long over
-    30 m; the simulator draws 6 +- 1 % per wheel). Uncalibrated, that is a 6 % sigma.
+    30 m; the simulator draws 6 +- 1 % per wheel). Uncalibrated, that is a 6 % sigma. This
+    covariance stays right for any consumer; the iSAM2 back-end with its wheel-scale state
+    estimates the creep and swaps this floor (and ``floor_turn_frac``) for a residual one,
+    ``backend.wheel_scale.frontend_floor_frac`` must equal it (tests check the defaults).
     floor_yaw_rad_per_m: yaw sigma per metre travelled: the wheels' creep differs (simulated
     sd 1 % each), so the rear-wheel yaw rate is off by ~sqrt(2) 1 % / track = 0.9 deg/m.
     floor_turn_frac: yaw sigma per radian turned: creep scales the measured turn as it scales

@@ -1,0 +1,278 @@
+"""The wheel-scale (creep) state of the iSAM2 back-end: the factor's Jacobians, the pairing of
+its covariance with the wheel front-end's floor, and on a synthetic graph with a known 6 %
+over-read: recovered against an unbiased relative-pose source, held at its prior without one,
+the same in batch LM."""
+
+import math
+
+import gtsam
+import numpy as np
+import pytest
+
+from hullslam import HullSlamError
+from hullslam.backend import factors
+from hullslam.backend.isam2 import Isam2Backend
+from hullslam.config.backend import Isam2Config, WheelScaleConfig
+from hullslam.constraints import Keyframe, Odometry, PosePrior, planar_covariance
+from hullslam.frontend.wheel_odometry import BodyRates, WheelModel, integrate, to_odometry
+from hullslam.geometry.se3 import planar
+
+EPS = 1e-6
+CREEP = 0.06  # the wheels over-read by 6 %, the simulator's mean creep
+DT_S = 1.0  # between keyframes
+
+
+def retract(T: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    return gtsam.Pose3(T).retract(xi).matrix()
+
+
+def numerical(f, T: np.ndarray) -> np.ndarray:
+    """d f(T Exp(xi)) / d xi at 0, central differences, shape (m, 6)."""
+    cols = []
+    for i in range(6):
+        d = np.zeros(6)
+        d[i] = EPS
+        cols.append((f(retract(T, d)) - f(retract(T, -d))) / (2 * EPS))
+    return np.column_stack(cols)
+
+
+def scaled(T1: np.ndarray, T2: np.ndarray, zeta: np.ndarray, s: float):
+    return factors.scaled_between_error(gtsam.Pose3(T1), gtsam.Pose3(T2), zeta, s)
+
+
+def test_scaled_between_jacobians_and_reduction_to_between():
+    rng = np.random.default_rng(3)
+    T1 = gtsam.Pose3.Expmap(rng.normal(size=6)).matrix()
+    T2 = T1 @ gtsam.Pose3.Expmap(np.array([0.02, -0.01, 0.15, 0.25, 0.04, 0.01])).matrix()
+    zeta = np.array([0.01, -0.02, 0.17, 0.27, 0.05, 0.0])
+    s = 0.06
+    err, J1, J2, Js = scaled(T1, T2, zeta, s)
+    np.testing.assert_allclose(J1, numerical(
+        lambda P: scaled(P, T2, zeta, s)[0], T1), atol=1e-8)
+    np.testing.assert_allclose(J2, numerical(
+        lambda P: scaled(T1, P, zeta, s)[0], T2), atol=1e-8)
+    num_s = (scaled(T1, T2, zeta, s + EPS)[0]
+             - scaled(T1, T2, zeta, s - EPS)[0]) / (2 * EPS)
+    np.testing.assert_allclose(Js[:, 0], num_s, atol=1e-8)
+    # At s = 0 it is GTSAM's BetweenFactorPose3 residual.
+    between = gtsam.BetweenFactorPose3(1, 2, gtsam.Pose3.Expmap(zeta),
+                                       gtsam.noiseModel.Unit.Create(6))
+    values = gtsam.Values()
+    values.insert(1, gtsam.Pose3(T1))
+    values.insert(2, gtsam.Pose3(T2))
+    np.testing.assert_allclose(scaled(T1, T2, zeta, 0.0)[0],
+                               between.unwhitenedError(values), atol=1e-12)
+    # An increment read (1 + s) long is explained exactly by s.
+    true = np.array([0.0, 0.0, 0.1, 0.2, 0.0, 0.0])
+    T2 = T1 @ gtsam.Pose3.Expmap(true).matrix()
+    np.testing.assert_allclose(scaled(T1, T2, true * 1.06, 0.06)[0], 0.0,
+                               atol=1e-12)
+
+
+def test_bounded_scale():
+    assert factors.bounded_scale(0.0, 0.2) == (0.0, 1.0)
+    s, ds = factors.bounded_scale(0.06, 0.2)
+    assert 0.057 < s < 0.06 and ds == pytest.approx(
+        (factors.bounded_scale(0.06 + EPS, 0.2)[0] - factors.bounded_scale(0.06 - EPS, 0.2)[0])
+        / (2 * EPS))
+    assert 0.19 < factors.bounded_scale(1.0, 0.2)[0] < 0.2
+    assert -0.2 < factors.bounded_scale(-1.0, 0.2)[0] < -0.19
+
+
+def test_gtsam_wrapper_evaluates_the_numpy_error_and_its_jacobian_on_the_state():
+    T1 = planar(0.3, -0.2, 0.4)
+    T2 = T1 @ planar(0.21, 0.01, 0.05)
+    meas = planar(0.22, 0.012, 0.055)
+    f = factors.scaled_between_factor(1, 2, 3, meas, gtsam.noiseModel.Unit.Create(6), 0.2)
+
+    def values_at(u: float) -> gtsam.Values:
+        values = gtsam.Values()
+        values.insert(1, gtsam.Pose3(T1))
+        values.insert(2, gtsam.Pose3(T2))
+        values.insert(3, np.array([u]))
+        return values
+
+    zeta = np.asarray(gtsam.Pose3.Logmap(gtsam.Pose3(meas)))
+    u = 0.05
+    np.testing.assert_allclose(f.unwhitenedError(values_at(u)),
+                               scaled(T1, T2, zeta, factors.bounded_scale(u, 0.2)[0])[0],
+                               atol=1e-12)
+    A = f.linearize(values_at(u)).jacobian()[0]  # columns: x1 (6), x2 (6), u (1)
+    num_u = (f.unwhitenedError(values_at(u + EPS)) - f.unwhitenedError(values_at(u - EPS))) \
+        / (2 * EPS)
+    np.testing.assert_allclose(A[:, 12], num_u, atol=1e-8)
+
+
+# --- the floor pairing with the wheel front-end -------------------------------------------------
+def rates(v_mps: float, w_rad_s: float, n: int = 21, rate_hz: float = 20.0) -> BodyRates:
+    t = np.arange(n) / rate_hz
+    cov = np.tile(np.diag([0.0025 ** 2, 0.003 ** 2]), (n, 1, 1))
+    return BodyRates(t, np.full(n, v_mps), np.full(n, w_rad_s), cov, np.full(n, np.nan),
+                     np.zeros(n, bool), np.full(n, -1))
+
+
+def test_defaults_pair_with_the_wheel_front_end():
+    model, cfg = WheelModel(), WheelScaleConfig()
+    assert cfg.frontend_floor_frac == model.floor_frac == model.floor_turn_frac
+
+
+@pytest.mark.parametrize("w_rad_s", [0.0, 0.2])
+def test_white_covariance_is_the_front_end_with_the_residual_floor(w_rad_s):
+    """The back-end replaces the 6 % creep floor by the residual one: the result is what the
+    front-end gives with floor_frac = floor_turn_frac = residual (straight: exactly; on an
+    arc the chord is a little shorter than the distance, so a little more stays)."""
+    cfg = WheelScaleConfig()
+    full, white = WheelModel(), WheelModel(floor_frac=cfg.residual_floor_frac,
+                                           floor_turn_frac=cfg.residual_floor_frac)
+    r = rates(0.2, w_rad_s)
+    odo = to_odometry(integrate(r, 0.0, 1.0, full), 0, 1, full)
+    expect = to_odometry(integrate(r, 0.0, 1.0, white), 0, 1, white).cov
+    got = Isam2Backend(Isam2Config())._wheel_white_cov(odo)
+    # On the arc the chord is sinc(turn / 2) of the distance: 0.3 % of the floor stays.
+    np.testing.assert_allclose(got, expect, atol=4e-3 * np.max(np.diag(odo.cov)[3:5]),
+                               rtol=1e-9)
+    assert np.all(np.diag(got) >= np.diag(expect) - 1e-15)
+    assert got[3, 3] < 0.2 * odo.cov[3, 3]  # the creep was most of the floor
+
+
+def test_a_front_end_floor_below_the_configured_one_is_an_error():
+    thin = WheelModel(floor_frac=0.01, floor_turn_frac=0.01)
+    odo = to_odometry(integrate(rates(0.2, 0.0), 0.0, 1.0, thin), 0, 1, thin)
+    with pytest.raises(HullSlamError, match="frontend_floor_frac"):
+        Isam2Backend(Isam2Config())._wheel_white_cov(odo)
+
+
+# --- a synthetic mission ------------------------------------------------------------------------
+def truth_increments(n: int) -> list[np.ndarray]:
+    """n planar increments of ~0.2 m with a slowly swinging heading (arcs and straights)."""
+    return [planar(0.2, 0.0, 0.08 * math.sin(0.15 * k)) for k in range(n)]
+
+
+def wheel_constraint(k: int, true_inc: np.ndarray, model: WheelModel, over_read: float = CREEP
+                     ) -> Odometry:
+    """The wheel odometry of a true increment read (1 + over_read) long, with the front-end's
+    covariance (encoder noise small; the floors of ``model``)."""
+    xi = np.asarray(gtsam.Pose3.Logmap(gtsam.Pose3(true_inc))) * (1.0 + over_read)
+    meas = gtsam.Pose3.Expmap(xi).matrix()
+    d, turn = float(np.linalg.norm(meas[:2, 3])), abs(float(xi[2]))
+    cov3 = np.diag([0.001 ** 2 + (model.floor_frac * d) ** 2,
+                    0.001 ** 2 + (model.floor_frac * d) ** 2,
+                    (model.floor_yaw_rad_per_m * d) ** 2 + (model.floor_turn_frac * turn) ** 2])
+    return Odometry(k - 1, k, meas, planar_covariance(cov3, (0.1, 0.1, 0.03)), "wheels")
+
+
+def sonar_constraint(k: int, true_inc: np.ndarray, rng: np.random.Generator) -> Odometry:
+    """An unbiased relative pose, 2 % of the step in x, y and 0.02 deg in yaw (1 sigma: the
+    heading as held by a gyro, so that the error along the track, the scale's, shows)."""
+    sig = np.array([0.004, 0.004, math.radians(0.02)])
+    n = rng.normal(0.0, sig)
+    meas = true_inc @ planar(n[0], n[1], n[2])
+    return Odometry(k - 1, k, meas, planar_covariance(np.diag(sig ** 2), (0.01, 0.01, 0.01)),
+                    "sonar")
+
+
+def run_mission(config: Isam2Config, n: int = 120, sonar: bool = True, seed: int = 0
+                ) -> tuple[Isam2Backend, np.ndarray]:
+    """The back-end over n + 1 keyframes; returns it and the true poses (n + 1, 4, 4)."""
+    rng = np.random.default_rng(seed)
+    model = WheelModel()
+    incs = truth_increments(n)
+    wTb = [np.eye(4)]
+    for inc in incs:
+        wTb.append(wTb[-1] @ inc)
+    be = Isam2Backend(config)
+    be.add(Keyframe(0, 0.0), [PosePrior(0, np.eye(4), np.eye(6) * 1e-6)])
+    for k, inc in enumerate(incs, start=1):
+        cs = [wheel_constraint(k, inc, model)]
+        if sonar:
+            cs.append(sonar_constraint(k, inc, rng))
+        be.add(Keyframe(k, k * DT_S), cs)
+    return be, np.array(wTb)
+
+
+def final_error_m(be: Isam2Backend, truth: np.ndarray) -> float:
+    return float(np.linalg.norm(be.estimate().wTb[-1, :3, 3] - truth[-1, :3, 3]))
+
+
+def test_scale_is_recovered_against_an_unbiased_source_and_lowers_the_error():
+    """24 m with the wheels 6 % long. Without the state the fused estimate is pulled long by
+    the wheels (weighted at their 6 % floor); with it the wheels are un-scaled and weighted
+    at the 1 % residual. Final errors over 4 seeds: ~0.05 m with, ~0.12 m without."""
+    err_on, err_off = [], []
+    for seed in range(4):
+        be, truth = run_mission(Isam2Config(), seed=seed)
+        keys, s = be.wheel_scale()
+        assert len(keys) == len(truth) - 1  # one state per keyframe with wheel odometry
+        assert abs(np.mean(s) - CREEP) < 0.003
+        assert np.all(np.abs(s - CREEP) < 0.015)
+        off, _ = run_mission(Isam2Config(wheel_scale={"estimate": False}), seed=seed)
+        assert off.wheel_scale()[0].size == 0
+        err_on.append(final_error_m(be, truth))
+        err_off.append(final_error_m(off, truth))
+    assert np.mean(err_on) < 0.6 * np.mean(err_off)
+    assert np.mean(err_on) < 0.08
+
+
+def test_a_constant_scale_without_walk_is_one_state():
+    be, truth = run_mission(Isam2Config(wheel_scale={"random_walk_sigma_per_sqrt_s": 0.0}))
+    keys, s = be.wheel_scale()
+    assert keys.tolist() == [1]
+    assert abs(s[0] - CREEP) < 0.003
+
+
+def test_without_another_source_the_scale_stays_at_its_prior():
+    for mean in (0.0, 0.05):
+        cfg = Isam2Config(wheel_scale={"prior_mean": mean})
+        be, _ = run_mission(cfg, n=60, sonar=False)
+        _, s = be.wheel_scale()
+        np.testing.assert_allclose(s, mean, atol=1e-6)
+        # and the poses are the wheel increments un-scaled by the prior mean, chained
+        chained = [np.eye(4)]
+        for inc in truth_increments(60):
+            xi = np.asarray(gtsam.Pose3.Logmap(gtsam.Pose3(inc))) * (1.0 + CREEP) / (1.0 + mean)
+            chained.append(chained[-1] @ gtsam.Pose3.Expmap(xi).matrix())
+        np.testing.assert_allclose(be.estimate().wTb, np.array(chained), atol=1e-5)
+
+
+def test_the_bound_leaves_slip_to_the_robust_kernel():
+    """All wheels slipping (reading 5x the motion for 95 of 120 keyframes, from the start,
+    before s is known) look like a scale too; the bound keeps s at creep size, so the Cauchy
+    kernel rejects the slipping increments (with bound 1, s climbs to 0.78)."""
+    slipping = range(5, 100)
+    rng = np.random.default_rng(0)
+    model, incs = WheelModel(), truth_increments(120)
+    wTb = [np.eye(4)]
+    be = Isam2Backend(Isam2Config())
+    be.add(Keyframe(0, 0.0), [PosePrior(0, np.eye(4), np.eye(6) * 1e-6)])
+    for k, inc in enumerate(incs, start=1):
+        wTb.append(wTb[-1] @ inc)
+        wheel = wheel_constraint(k, inc, model, 4.0 if k in slipping else CREEP)
+        be.add(Keyframe(k, k * DT_S), [wheel, sonar_constraint(k, inc, rng)])
+    _, s = be.wheel_scale()
+    assert np.all((s > 0.0) & (s < 0.15))
+    assert abs(s[-1] - CREEP) < 0.02
+    assert final_error_m(be, np.array(wTb)) < 0.15
+
+
+def test_batch_lm_uses_the_same_factors():
+    inc, batch = run_mission(Isam2Config(), n=60), run_mission(Isam2Config(batch=True), n=60)
+    keys_i, s_i = inc[0].wheel_scale()
+    keys_b, s_b = batch[0].wheel_scale()
+    assert keys_i.tolist() == keys_b.tolist()
+    np.testing.assert_allclose(s_b, s_i, atol=2e-3)
+    np.testing.assert_allclose(batch[0].estimate().wTb[:, :3, 3], inc[0].estimate().wTb[:, :3, 3],
+                               atol=5e-3)
+    assert abs(np.mean(s_b) - CREEP) < 0.01
+    n_scaled = sum(1 for i in range(batch[0].graph.size())
+                   if len(batch[0].graph.at(i).keys()) == 3)
+    assert n_scaled == 60  # every wheel factor has the scale key
+
+
+def test_no_scale_state_without_wheel_odometry():
+    rng = np.random.default_rng(1)
+    be = Isam2Backend(Isam2Config())
+    be.add(Keyframe(0, 0.0), [PosePrior(0, np.eye(4), np.eye(6) * 1e-6)])
+    for k, inc in enumerate(truth_increments(10), start=1):
+        be.add(Keyframe(k, float(k)), [sonar_constraint(k, inc, rng)])
+    assert be.wheel_scale()[0].size == 0
+    assert not any(gtsam.Symbol(key).chr() == ord("s") for key in be._values().keys())
