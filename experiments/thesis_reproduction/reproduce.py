@@ -179,16 +179,15 @@ HEADER = ["# Thesis reproduction (simulated)", "",
 
 
 def write_results(sections: dict[str, list[str]]) -> None:
-    """RESULTS.md with the given sections replaced (or added), the others kept."""
+    """RESULTS.md with the given sections replaced (or added), every other section kept,
+    also those other scripts write (parameter_study.py's ``parameters``)."""
     path = HERE / "RESULTS.md"
     old = path.read_text() if path.exists() else ""
-    blocks = {}
+    blocks = {m.group(1): m.group(2)
+              for m in re.finditer(r"<!-- (\w+) -->\n(.*?)<!-- /\1 -->\n", old, re.S)}
     for name in EXPERIMENTS:
-        match = re.search(f"<!-- {name} -->\n(.*?)<!-- /{name} -->\n", old, re.S)
         if name in sections:
             blocks[name] = "\n".join(sections[name]) + "\n"
-        elif match:
-            blocks[name] = match.group(1)
     text = "\n".join(HEADER) + "\n"
     for name, body in blocks.items():
         text += f"\n<!-- {name} -->\n{body}<!-- /{name} -->\n"

@@ -96,7 +96,6 @@ class FrontendConfig(StrictModel):
     sonar_odometry: SonarOdometryConfig = SonarOdometryConfig()
     # Threads of OpenCV and of the BLAS (numpy's matrix products) during a run; 0 = the
     # libraries' own choice (all cores). With more than one thread the order of parallel sums
-    # varies and the registrations differ at the 1e-8 m level with the thread count. Not yet
-    # bit for bit between processes even at 1: the sonar odometry still varies at ~1e-7 m
-    # unless PYTHONHASHSEED is fixed (cause not found; with it fixed, runs are identical).
+    # varies and the registrations differ at the 1e-8 m level with the thread count; at 1 a
+    # run is the same bit for bit in every process.
     threads: int = Field(1, ge=0, le=256)

@@ -156,9 +156,22 @@ def _border_mask_cached(shape: tuple[int, int], n_px: int) -> np.ndarray:
     return _shrink_and_blur(mask, n_px)
 
 
+def distance_to_invalid(mask_u8: np.ndarray) -> np.ndarray:
+    """Euclidean distance (px, float32) of every pixel to the nearest zero pixel.
+
+    OpenCV's exact transform returns the square root of an integer squared distance, but its
+    last bit varies with the memory layout of its buffers (1 ulp, seen between processes:
+    runs differed at ~1e-7 m unless PYTHONHASHSEED was fixed). The squared distance is rounded
+    back to its integer and its square root taken by numpy (correctly rounded), so every
+    process gets the same windows and masks.
+    """
+    d = cv2.distanceTransform(mask_u8, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64)
+    return np.sqrt(np.rint(d * d)).astype(np.float32)
+
+
 def _shrink_and_blur(mask_u8: np.ndarray, n_px: int) -> np.ndarray:
     n = max(int(n_px), 1)
-    dist = cv2.distanceTransform(mask_u8, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = distance_to_invalid(mask_u8)
     shrunk = (dist > n).astype(np.float32)
     return cv2.GaussianBlur(shrunk, (6 * n + 1, 6 * n + 1), sigmaX=n, sigmaY=n,
                             borderType=cv2.BORDER_CONSTANT)
@@ -181,7 +194,7 @@ def taper_window(mask: np.ndarray, taper_px: float) -> np.ndarray:
     """
     m = np.zeros((mask.shape[0] + 2, mask.shape[1] + 2), np.uint8)
     m[1:-1, 1:-1] = np.asarray(mask, dtype=bool)
-    d = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    d = distance_to_invalid(m)[1:-1, 1:-1]
     ramp = np.minimum(d / max(taper_px, 1e-6), 1.0)
     return (0.5 - 0.5 * np.cos(np.pi * ramp)).astype(np.float32)
 

@@ -20,8 +20,9 @@ Two presets (``PRESETS``):
   matrix DFT, and a covariance from the peak curvature and the size-normalised PSR,
   calibrated on simulated fans. Sonar rotation: polar images about the robot's centre of
   rotation (thesis App. C-1-3, by a cached cv2.remap map: a turn on the spot is a pure column
-  shift), then rotation and translation refined jointly by a rigid ECC fit of the fans so
-  that sideways motion does not read as rotation.
+  shift), with frame 2's resampled so that the forward motion (from a coarse pass) is taken
+  out and cannot read as rotation; optionally rotation and translation refined jointly by a
+  rigid ECC fit of the fans so that sideways motion does not read as rotation.
 
 ``register_sonar`` takes an optional polar bin mask (e.g. the bins that can see the water
 surface, ``geometry.sonar.waterline_mask``): masked bins get no weight in any correlation
@@ -38,6 +39,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 import scipy.fft as sfft
+from scipy import ndimage
 
 from hullslam import HullSlamError
 from hullslam.frontend import phase_correlation as pc
@@ -88,7 +90,8 @@ class SonarRegistration:
     cov: np.ndarray  # (3, 3) covariance of (x_m, y_m, dtheta_rad), m^2 / m rad / rad^2
     # Polar registration: tx in columns, ty in range rows of the polar grid used (thesis:
     # the sonar's beams and bins; default: the grid about the robot's centre of rotation,
-    # same size as the sonar image, see ``robot_polar_grid``), last iteration.
+    # same size as the sonar image, see ``robot_polar_grid``; with ``forward_warp`` frame 2's
+    # image has the forward motion taken out, so ty is only what is left of it).
     rotation: Registration
     translation: Registration  # Cartesian fan registration, px of the fan image
     resolution_m: float  # metres per Cartesian fan pixel
@@ -111,6 +114,11 @@ class ThesisParams:
     # Butterworth cut-off f_c (as flood_fill_cutoff returns it) instead of the flood fill's:
     # the thesis's search for the optimal cut-off (Fig. 6-12). None: the flood fill.
     cutoff: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.median_px < 1 or self.median_px % 2 == 0:
+            raise HullSlamError(f"thesis median_px (S_med) must be odd and >= 1, got "
+                                f"{self.median_px}")
 
 
 @dataclass(frozen=True)
@@ -152,6 +160,17 @@ class DefaultPreset:
     # robot on the plate is then a rigid motion of the fan. The thesis uses slant-range fans
     # (the orthographic approximation) and corrects the forward speed by cos(tilt) (eq. B-1).
     ground_plate: bool = True
+    # register_sonar: measure the rotation on polar images with the forward motion taken out.
+    # Driving forward by d moves a point at (rho, phi) about the robot centre by d sin(phi) /
+    # rho in bearing: it cancels only for content symmetric about the centre line, otherwise
+    # it reads as rotation (weld-line dataset 1: +5.5 mdeg per pair, 4 deg over 30 m). A
+    # coarse rotation and translation give the forward motion (precise, and independent of
+    # the rotation error); frame 2's robot-centred polar image is resampled with it (and the
+    # sideways step an arc without sideslip implies) taken out, then rotation and
+    # translation are measured as before. The measured sideways motion is left in: it is
+    # the weakly observable "turn about a point ahead" mode, and taking it out too feeds
+    # the rotation error back (it diverges).
+    forward_warp: bool = True
 
 
 Preset = ThesisPreset | DefaultPreset
@@ -168,8 +187,14 @@ PRESETS: dict[str, Preset] = {
                                 taper_fraction=0.03, peak_sigma_px=3.0, coherence_box=0,
                                 pyramid_levels=1, refine=True, realign=True,
                                 cov_scale=0.26, cov_psr_power=3.0),
+        # Polar sigma 2 (not the Cartesian 3): on the rendered weld-line pairs (datasets 1-3,
+        # n_f = 3, with forward_warp) the rotation error fell from 54 to 25 mdeg per pair
+        # (sd); sharper weights (1-1.5) halve it again on straight runs but bias a turn's
+        # column shift (turn_56deg: -14 to -27 mdeg per pair). Cost: on random pairs with
+        # up to 4 cm of sideways motion the rotation error grows (0.18 -> 0.24 deg,
+        # benchmarks/registration, "Heading-drift fix").
         polar=DefaultParams(log_intensity=True, log_offset=0.1, remove_fixed_pattern=True,
-                            taper_fraction=0.03, peak_sigma_px=3.0, coherence_box=0,
+                            taper_fraction=0.03, peak_sigma_px=2.0, coherence_box=0,
                             pyramid_levels=1, refine=True, realign=True,
                             cov_scale=0.26, cov_psr_power=3.0),
     ),
@@ -344,14 +369,35 @@ def register_sonar(polar1: np.ndarray, polar2: np.ndarray, geometry: SonarGeomet
         else:
             rot_window, fan_window = _masked_windows(np.packbits(valid).tobytes(), centred,
                                                      params, width_px)
-        rot = _correlate_default(rp1, _decimated_robot_polar(b_dec, grid), rot_window, pp)
+        rp2 = _decimated_robot_polar(b_dec, grid)
+        start = None
+        if params.forward_warp:
+            # Coarse rotation, then coarse translation on the fans: the forward motion, which
+            # frame 2's polar image is resampled without (see DefaultPreset.forward_warp).
+            scale_p, scale_c = 2**pp.pyramid_levels, 2**pcart.pyramid_levels
+            dtheta_c = _coarse_shift(rp1, rp2, rot_window, pp)[0] * scale_p * grid.spacing_rad
+            b_fan = b_dec if pcart.pyramid_levels == pp.pyramid_levels else _decimate(
+                b, pcart.pyramid_levels)
+            start = _coarse_shift(fan1, _rotated_fan(b_fan, geometry, width_px, dtheta_c,
+                                                     ground, pcart.pyramid_levels, True),
+                                  fan_window, pcart)
+            forward = _forward_of_centre(centred, dtheta_c, start[1] * scale_c * res,
+                                         start[0] * scale_c * res)
+            # On an arc without sideslip the centre also moves -forward tan(dtheta / 2)
+            # sideways in frame 2's axes (0.7 mm at 1.4 deg and 6 cm, which read as -10 mdeg).
+            rp2, inside = _forward_removed_polar(b_dec, centred, grid, pp.pyramid_levels,
+                                                 ground, forward,
+                                                 -forward * np.tan(0.5 * dtheta_c))
+            # The cells that left the fan hold 0, an edge fixed in frame 2: tapered out, or
+            # it pulls a turn's column shift towards zero (-10 mdeg at 1.4 deg and 6 cm).
+            rot_window = cv2.multiply(rot_window,
+                                      pc.taper_window(inside, _taper_px(inside.shape, pp)))
+        rot = _correlate_default(rp1, rp2, rot_window, pp)
         dtheta = rot.tx_px * grid.spacing_rad
-        # Replicating the edge beam fills the wedge rotated out of the field of view; the
-        # window is zero at the fan edge, so the fill carries little weight and no hard edge.
-        fan2 = _decimate(cv2.remap(b, _rotated_fan_columns(geometry, width_px, dtheta, ground),
-                                   map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
-                         pcart.pyramid_levels)
-        trans = _correlate_default(fan1, fan2, fan_window, pcart)
+        fan2 = _rotated_fan(b, geometry, width_px, dtheta, ground, pcart.pyramid_levels)
+        # The coarse translation (if made) starts the final pass: the rotation changed it by
+        # a fraction of a pixel, and it only places the windows and the search.
+        trans = _correlate_default(fan1, fan2, fan_window, pcart, start)
         dtheta_dtx = grid.spacing_rad
         refined = False
         if params.sonar_refine if refine is None else refine:
@@ -456,6 +502,43 @@ def _decimated_robot_polar(polar_dec: np.ndarray, grid: RobotPolarGrid) -> np.nd
                      borderMode=cv2.BORDER_CONSTANT)
 
 
+def _forward_of_centre(geometry: SonarGeometry, dtheta: float, x_m: float, y_m: float
+                       ) -> float:
+    """Forward motion (m) of the polar grid's centre, ``geometry``'s mount behind the sonar,
+    along its own x axis in frame 2, for the sonar motion (dtheta, x_m, y_m) (frame 2 in 1).
+
+    The centre moves by t_c = t_s + (I - R) m (the lever arm m, see body_motion in
+    frontend.sonar_odometry); in frame 2's axes that is R^T t_c, of which x is returned.
+    """
+    c, s = np.cos(dtheta), np.sin(dtheta)
+    mx, my = geometry.mount_x_m, geometry.mount_y_m
+    tx = x_m + (1.0 - c) * mx + s * my
+    ty = y_m - s * mx + (1.0 - c) * my
+    return float(c * tx + s * ty)
+
+
+def _forward_removed_polar(polar_dec: np.ndarray, geometry: SonarGeometry,
+                           grid: RobotPolarGrid, levels: int, ground: bool, forward_m: float,
+                           left_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Frame 2's decimated polar image on the centred grid with a translation taken out.
+
+    Cell (rho, phi) samples frame 2 at the point (forward_m, left_m) (frame 2's axes) behind
+    rho (cos phi, sin phi): if frame 2 is frame 1 moved by that and turned about the centre,
+    the result is frame 1 turned only, a pure column shift of ``grid``. The maps are
+    computed per call (~1 ms): the motion changes with every pair.
+
+    Returns:
+        The image (float32, 0 where the point is outside the fan) and where it is inside
+        (bool, the grid's shape).
+    """
+    shifted = replace(geometry, mount_x_m=geometry.mount_x_m + forward_m,
+                      mount_y_m=geometry.mount_y_m + left_m)
+    map_col, map_row = _robot_polar_maps(shifted, levels, grid.rho_m, grid.phi_rad, ground)
+    image = cv2.remap(polar_dec, map_col, map_row, cv2.INTER_LINEAR,
+                      borderMode=cv2.BORDER_CONSTANT)
+    return image, map_col >= 0
+
+
 def _fan_pixel_to_sonar(geometry: SonarGeometry, width_px: int, levels: int,
                         ground: bool = False) -> np.ndarray:
     """3 x 3 homogeneous map from working-level fan pixels (col, row) to sonar (x, y), m."""
@@ -522,24 +605,81 @@ def _decimated_fan_mask(geometry: SonarGeometry, width_px: int, levels: int,
     return _decimate_mask(map_col >= 0, levels).astype(np.uint8)
 
 
+def _rotated_fan(polar: np.ndarray, geometry: SonarGeometry, width_px: int, dtheta: float,
+                 ground: bool, levels: int, decimated: bool = False) -> np.ndarray:
+    """A polar image on the Cartesian fan rotated back by dtheta (``_rotated_fan_columns``),
+    at the working level ``levels``.
+
+    ``polar`` is the full-resolution image, resampled and then decimated; with ``decimated``
+    it is already decimated ``levels`` times and is resampled straight onto the working-level
+    fan (4^levels times fewer pixels, a little less sharp: for coarse passes). Replicating
+    the edge beam fills the wedge rotated out of the field of view; the window is zero at the
+    fan edge, so the fill carries little weight and no hard edge.
+    """
+    at = levels if decimated else 0
+    _, map_row, _ = _fan_maps(geometry, width_px, ground, at)
+    fan = cv2.remap(polar, _rotated_fan_columns(geometry, width_px, dtheta, ground, at),
+                    map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return fan if decimated else _decimate(fan, levels)
+
+
 def _rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
-                         ground: bool = False) -> np.ndarray:
+                         ground: bool = False, levels: int = 0) -> np.ndarray:
     """Polar column map of frame 2 seen in frame 1's orientation (rotated back by dtheta
     about the sonar origin): the fan pixel at bearing b samples frame 2 at bearing b - dtheta.
 
     On the ground-plate fan the rotation is about the sonar's foot on the plate; the tilted
     sonar's bearing then turns by dtheta * d(bearing)/d(azimuth) (first order in dtheta).
+    With ``levels`` > 0: the map of the working-level fan into the polar image decimated as
+    often (see ``_fan_maps``).
     """
-    map_col, _, _ = cartesian_maps(geometry, width_px, ground)
-    inside = map_col >= 0
+    map_col, _, rate = _fan_maps(geometry, width_px, ground, levels)
+    if rate is not None:
+        return cv2.scaleAdd(rate, float(dtheta), map_col)
+    full_col, _, _ = cartesian_maps(geometry, width_px, ground)
+    inside = full_col >= 0
     turn = dtheta * _bearing_per_azimuth(geometry, width_px) if ground else dtheta
     if geometry.bearings_deg is None:
         spacing = np.deg2rad(geometry.fov_deg) / (geometry.n_beams - 1)
-        return np.where(inside, map_col + (turn / spacing).astype(np.float32) if ground
-                        else map_col + np.float32(turn / spacing), np.float32(-1.0))
-    col2 = np.where(inside, geometry.column_of_bearing(
-        _fan_bearings(geometry, width_px, ground) - turn), -1.0)
-    return np.nan_to_num(col2, nan=-1.0).astype(np.float32)
+        col2 = np.where(inside, full_col + np.float32(turn / spacing), np.float32(-1.0))
+    else:
+        col2 = np.where(inside, geometry.column_of_bearing(
+            _fan_bearings(geometry, width_px, ground) - turn), -1.0)
+        col2 = np.nan_to_num(col2, nan=-1.0).astype(np.float32)
+    return col2 if levels == 0 else _decimated_map(col2, levels)
+
+
+@lru_cache(maxsize=16)
+def _fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The fan's remap maps at a working level, and how its columns turn with the rotation.
+
+    Working pixel (i, j) sits at full-resolution (2^l i, 2^l j) in the fan and in the polar
+    image alike, so the maps are the full ones subsampled and divided by 2^l (-1 kept
+    outside). rate: float32 d(polar column)/d(dtheta) per fan pixel (0 outside) for the
+    ground-plate fan of uniformly spaced beams, where ``_rotated_fan_columns`` is then one
+    cv2.scaleAdd; None otherwise.
+    """
+    map_col, map_row, _ = cartesian_maps(geometry, width_px, ground)
+    rate = None
+    if ground and geometry.bearings_deg is None:
+        spacing = np.deg2rad(geometry.fov_deg) / (geometry.n_beams - 1)
+        rate = np.where(map_col >= 0, _bearing_per_azimuth(geometry, width_px) / spacing,
+                        0.0).astype(np.float32)
+    if levels == 0:
+        return map_col, map_row, rate
+    scale = np.float32(2**levels)
+    return (_decimated_map(map_col, levels), _decimated_map(map_row, levels),
+            None if rate is None else rate[::2**levels, ::2**levels] / scale)
+
+
+def _decimated_map(full: np.ndarray, levels: int) -> np.ndarray:
+    """A full-resolution remap map (-1 outside) at the working level ``levels``."""
+    s = 2**levels
+    sub = full[::s, ::s]
+    return np.where(sub >= 0, sub / np.float32(s), np.float32(-1.0)).astype(np.float32)
+
+
 # --------------------------------------------------------------------------------------------
 # thesis pipeline
 
@@ -557,7 +697,7 @@ def _register_thesis(a: np.ndarray, b: np.ndarray, p: ThesisParams, *, polar: bo
             masks.append(pc.thesis_fan_mask(footprint, n_px))
     # Median filter first (Section 6-3-3: "prior to the edge mask operation").
     if p.median_px > 1:
-        a, b = cv2.medianBlur(a, p.median_px), cv2.medianBlur(b, p.median_px)
+        a, b = _median(a, p.median_px), _median(b, p.median_px)
     f1 = sfft.fft2(a * masks[0], workers=1)
     f2 = sfft.fft2(b * masks[1], workers=1)
     cross = f1 * np.conj(f2)
@@ -580,6 +720,14 @@ def _register_thesis(a: np.ndarray, b: np.ndarray, p: ThesisParams, *, polar: bo
                         peak_ratio=ratio)
 
 
+def _median(img: np.ndarray, size: int) -> np.ndarray:
+    """size x size median, edges replicated: OpenCV's for the sizes it takes on float32 images
+    (3, 5), scipy's beyond (the thesis's Table 6-5 goes up to 15)."""
+    if size <= 5:
+        return cv2.medianBlur(img, size)
+    return ndimage.median_filter(img, size=size, mode="nearest")
+
+
 def _thesis_mask_px(p: ThesisParams, shape: tuple[int, ...]) -> int:
     """Edge mask size n of the thesis (n_m of the larger image side), px."""
     return int(round(p.mask_fraction * max(shape)))
@@ -590,7 +738,7 @@ def _erode(valid: np.ndarray, n_px: int) -> np.ndarray:
     if n_px < 1:
         return valid
     m = valid.astype(np.uint8)
-    return cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) > n_px
+    return pc.distance_to_invalid(m) > n_px
 
 
 # --------------------------------------------------------------------------------------------
@@ -638,8 +786,27 @@ def _decimate_mask(valid: np.ndarray, levels: int) -> np.ndarray:
     return m > 0.999
 
 
-def _correlate_default(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams
-                       ) -> Registration:
+def _coarse_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams
+                  ) -> tuple[float, float]:
+    """Content shift (tx, ty) from ``a`` to ``b`` in working px, from a phase correlation one
+    pyrDown level below ``p``'s (the first pass of ``_correlate_default``; 4x cheaper FFTs,
+    the fixed window biases it towards zero by a few per cent).
+
+    Its Gaussian peak is at least one coarse pixel wide: a narrower one (a sharp
+    ``peak_sigma_px``) locks the log-parabola to whole coarse pixels, further off than the
+    final pass's refinement reaches."""
+    a2, b2, w2 = cv2.pyrDown(a), cv2.pyrDown(b), cv2.pyrDown(window)
+    w2 = cv2.multiply(w2, w2)
+    shape2 = _fast_shape(a2.shape)
+    levels = p.pyramid_levels + 1
+    coarse = replace(p, pyramid_levels=levels, peak_sigma_px=max(p.peak_sigma_px, 2.0**levels))
+    pk = _coarse_peak(_windowed_spectrum(a2, w2, shape2), _windowed_spectrum(b2, w2, shape2),
+                      shape2, coarse, 0, (0.0, 0.0))
+    return 2.0 * pk.tx, 2.0 * pk.ty
+
+
+def _correlate_default(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams,
+                       start: tuple[float, float] | None = None) -> Registration:
     """Windowed, weighted phase correlation of decimated images, in full-resolution px.
 
     A window fixed in the image weights content near its edge differently in the two frames
@@ -655,17 +822,13 @@ def _correlate_default(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: Defa
         a, b: (h, w) float32 images after ``p.pyramid_levels`` pyrDown steps.
         window: (h, w) float32 taper window at the same level.
         p: parameters.
+        start: the coarse shift t (working px) when already known (``_coarse_shift`` of these
+            or nearly the same images); None computes it. Unused without ``p.realign``.
     """
     scale = 2**p.pyramid_levels
     tx = ty = 0.0
     if p.realign:
-        a2, b2, w2 = cv2.pyrDown(a), cv2.pyrDown(b), cv2.pyrDown(window)
-        w2 = cv2.multiply(w2, w2)
-        shape2 = _fast_shape(a2.shape)
-        coarse = replace(p, pyramid_levels=p.pyramid_levels + 1)
-        pk = _coarse_peak(_windowed_spectrum(a2, w2, shape2), _windowed_spectrum(b2, w2, shape2),
-                          shape2, coarse, 0, (0.0, 0.0))
-        tx, ty = 2.0 * pk.tx, 2.0 * pk.ty
+        tx, ty = _coarse_shift(a, b, window, p) if start is None else start
         w_a = cv2.multiply(window, _shift_window(window, -tx, -ty))
         w_b = cv2.multiply(window, _shift_window(window, tx, ty))
     else:
