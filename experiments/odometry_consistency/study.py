@@ -5,10 +5,11 @@ effect on iSAM2 (issues 3 and 4). See README.md for the question and RESULTS.md 
         experiments/odometry_consistency/study.py --work /tmp/odocons
 
 Steps: (1) simulate the scenarios into WORK/rec_NAME (skipped when present); (2) run the
-front-ends as ``hullslam run`` does (default FrontendConfig sonar odometry, keyframes at the
-sonar pair times, wheel odometry and dead reckoning with the recording's robot), cached in
-WORK/frontends_NAME.pkl; (3) consistency per source and scenario, growth fits, calibration
-by maximum likelihood on the scenarios other than quickstart; (4) quickstart_compare's back-ends
+front-ends as ``hullslam run`` does (default FrontendConfig sonar odometry with its covariance
+calibration off, UNCALIBRATED: the study fits it; keyframes at the sonar pair times, wheel
+odometry and dead reckoning with the recording's robot), cached in WORK/frontends_NAME.pkl;
+(3) consistency per source and scenario, growth fits, calibration by maximum likelihood on the
+scenarios other than quickstart; (4) quickstart_compare's back-ends
 before and after applying the calibration to the constraint stream (WORK/effect/...), also
 with the sonar heading from the gyro; then RESULTS_data.json, tables.md and figures/ here.
 ``--tables-only`` rewrites tables.md from RESULTS_data.json without running anything.
@@ -76,6 +77,11 @@ SPEED_CHECK = {
                                ["mission.length_m=10", "mission.speed_mps=0.28"]),
 }
 HELD_OUT = "quickstart"  # the calibration is fitted on the others and tried on this one
+# The sonar odometry's peak-shape covariance as it comes, the config's calibration (whose
+# defaults this study fits) switched off, so that the fit does not depend on its own result.
+UNCALIBRATED = {"cov_scale_xy": 1.0, "cov_scale_yaw": 1.0, "sigma_floor_x_m": 0.0,
+                "sigma_floor_y_m": 0.0, "sigma_floor_yaw_deg": 0.0}
+UNCALIBRATED_SONAR = FrontendConfig().sonar_odometry.model_copy(update=UNCALIBRATED)
 SOURCES = ("sonar", "wheels", "dead_reckoning")
 # Also measured: the sonar odometry with its heading from the gyro (the existing
 # sonar_odometry.rotation: gyro), translation still from the registration.
@@ -99,7 +105,7 @@ def front_ends(work: Path, name: str) -> dict:
         return pickle.loads(cache.read_bytes())
     rec = open_recording(work / f"rec_{name}")
     t0 = time.perf_counter()
-    sonar = run_sonar_odometry(rec, FrontendConfig().sonar_odometry)
+    sonar = run_sonar_odometry(rec, UNCALIBRATED_SONAR)
     t_sonar = time.perf_counter() - t0
     kt = np.asarray(sonar.trajectory.t, dtype=float)  # keyframes at the sonar pair times
     calibration = rec.robot if rec.robot is not None else RobotFile()
@@ -111,7 +117,7 @@ def front_ends(work: Path, name: str) -> dict:
                             "dead_reckoning": dead_reckoning_odometry(rec.wheels, rec.imu, kt,
                                                                       model, gyro)},
             "sonar_s": t_sonar, "n_frames": len(rec)}
-    gyro_cfg = FrontendConfig().sonar_odometry.model_copy(update={"rotation": "gyro"})
+    gyro_cfg = UNCALIBRATED_SONAR.model_copy(update={"rotation": "gyro"})
     data["constraints"]["sonar_gyro"] = list(run_sonar_odometry(rec, gyro_cfg).constraints)
     cache.write_bytes(pickle.dumps(data))
     return data
@@ -274,9 +280,12 @@ def effect(work: Path, calibrations: dict[str, Calibration]) -> dict:
     pipeline's own stages), the calibration applied to the shared constraint stream. Run
     with the experiment's sonar odometry and again with ``rotation: gyro`` ("gyro_" runs)."""
     base = load_config(ExperimentConfig, EXPERIMENT)
-    base = base.model_copy(update={"dataset": DatasetConfig(recording=work / f"rec_{HELD_OUT}")})
-    gyro_frontend = base.frontend.model_copy(update={"sonar_odometry": base.frontend.sonar_odometry
-                                                     .model_copy(update={"rotation": "gyro"})})
+    sonar = base.frontend.sonar_odometry.model_copy(update=UNCALIBRATED)
+    base = base.model_copy(update={
+        "dataset": DatasetConfig(recording=work / f"rec_{HELD_OUT}"),
+        "frontend": base.frontend.model_copy(update={"sonar_odometry": sonar})})
+    gyro_frontend = base.frontend.model_copy(update={"sonar_odometry": sonar.model_copy(
+        update={"rotation": "gyro"})})
     results: dict = {}
     root = work / "effect"
     for prefix, config in (("", base), ("gyro_", base.model_copy(

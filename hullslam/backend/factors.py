@@ -26,9 +26,15 @@ from hullslam import HullSlamError
 from hullslam.hull.surface import Hull
 
 E_Z = np.array([0.0, 0.0, 1.0])
-# A hull region is kept while the closest point is within this of its ends (rounding at the
-# region boundaries, where the two regions' heights and normals agree).
-EDGE_TOL_M = 1e-9
+# A factor keeps its hull region while the closest point is within this of the region's ends
+# (the plane or the bilge cylinder continued a little). The hull is only C1 where the side or
+# the bottom meets the bilge: the normal's derivative jumps from 0 to 1 / radius. A pose that
+# sits on such a break (a lawn-mower lane at the bilge's start) flipped its factor between the
+# two regions from one linearisation to the next, and iSAM2's Gauss-Newton steps went round a
+# two-cycle, relinearising the whole graph on every update (benchmarks/backend, section 3).
+# Continued by 5 mm, a region differs from the hull by under 1e-5 m in height and 2.5e-3 rad
+# in normal (5 mm / the 2 m bilge radius), far inside the prior's sigmas.
+EDGE_TOL_M = 0.005
 
 
 def skew(a: np.ndarray) -> np.ndarray:
@@ -112,7 +118,7 @@ class HullPatch:
             return float(self.n @ d), self.n, np.zeros((3, 3))
         rho = math.sqrt(d[1] * d[1] + d[2] * d[2])
         n = d / rho
-        if min(float(self.n_ends[0] @ n), float(self.n_ends[1] @ n)) < -EDGE_TOL_M:
+        if min(float(self.n_ends[0] @ n), float(self.n_ends[1] @ n)) < -EDGE_TOL_M / rho:
             return None  # outside the quarter circle
         e_g = np.array([0.0, n[2], -n[1]])  # n x e_s
         # The normal turns with the position at curvature 1 / rho along the girth direction.

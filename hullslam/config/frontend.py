@@ -41,13 +41,14 @@ class SonarOdometryConfig(StrictModel):
     # Calibration of the body-motion covariance (x, y, yaw) of an accepted pair against ground
     # truth: the peak-shape covariance times cov_scale_* (variance factors) plus the floors'
     # squares, per pair. Fitted by maximum likelihood on simulated weld line 1 (10 m), the
-    # 56 deg turn and a bilge lawn-mower, held out on the quickstart, where it takes iSAM2
-    # from 26 to 7 cm ATE (experiments/odometry_consistency). 1, 1, 0, 0, 0: uncalibrated.
-    cov_scale_xy: float = Field(1.155, gt=0, le=1e4)
-    cov_scale_yaw: float = Field(1.54, gt=0, le=1e4)
-    sigma_floor_x_m: float = Field(0.00065, ge=0, le=1)
-    sigma_floor_y_m: float = Field(0.0056, ge=0, le=1)
-    sigma_floor_yaw_deg: float = Field(0.0136, ge=0, le=10)
+    # 56 deg turn and a bilge lawn-mower (training NEES 3.24 -> 3.02, ideal 3), held out on
+    # the quickstart (NEES 3.19 -> 2.36; iSAM2 ATE 1.8 -> 1.5 cm), experiments/
+    # odometry_consistency. 1, 1, 0, 0, 0: uncalibrated.
+    cov_scale_xy: float = Field(0.422, gt=0, le=1e4)
+    cov_scale_yaw: float = Field(1.334, gt=0, le=1e4)
+    sigma_floor_x_m: float = Field(0.00133, ge=0, le=1)
+    sigma_floor_y_m: float = Field(0.00205, ge=0, le=1)
+    sigma_floor_yaw_deg: float = Field(0.0102, ge=0, le=10)
     sigma_roll_pitch_deg: float = Field(2.0, gt=0, le=90)  # lifting the planar motion to 3-D
     sigma_z_m: float = Field(0.02, gt=0, le=1)
     # Near the waterline the beams that climb towards the surface show its reflections and
