@@ -8,6 +8,7 @@ import math
 import gtsam
 import numpy as np
 import pytest
+from test_backend_factors import EPS, numerical  # central differences on Pose3's retraction
 
 from hullslam import HullSlamError
 from hullslam.backend import factors
@@ -17,23 +18,8 @@ from hullslam.constraints import Keyframe, Odometry, PosePrior, planar_covarianc
 from hullslam.frontend.wheel_odometry import BodyRates, WheelModel, integrate, to_odometry
 from hullslam.geometry.se3 import planar
 
-EPS = 1e-6
 CREEP = 0.06  # the wheels over-read by 6 %, the simulator's mean creep
 DT_S = 1.0  # between keyframes
-
-
-def retract(T: np.ndarray, xi: np.ndarray) -> np.ndarray:
-    return gtsam.Pose3(T).retract(xi).matrix()
-
-
-def numerical(f, T: np.ndarray) -> np.ndarray:
-    """d f(T Exp(xi)) / d xi at 0, central differences, shape (m, 6)."""
-    cols = []
-    for i in range(6):
-        d = np.zeros(6)
-        d[i] = EPS
-        cols.append((f(retract(T, d)) - f(retract(T, -d))) / (2 * EPS))
-    return np.column_stack(cols)
 
 
 def scaled(T1: np.ndarray, T2: np.ndarray, zeta: np.ndarray, s: float):
