@@ -38,7 +38,7 @@ from hullslam.config.frontend import SonarOdometryConfig
 from hullslam.constraints import Odometry
 from hullslam.evaluation.consistency import planar_errors
 from hullslam.frontend.registration import PRESETS, ThesisParams, ThesisPreset, register_sonar
-from hullslam.frontend.sonar_odometry import body_motion
+from hullslam.frontend.sonar_odometry import body_motion, forward_scale
 from hullslam.geometry import se3
 from hullslam.io.recording import Recording, open_recording
 from hullslam.viz.parameters import StudyCurve, plot_cutoff_search, plot_parameter_study
@@ -174,7 +174,7 @@ def register_pairs(rec: Recording, frames: dict[int, np.ndarray], k1: Sequence[i
     g = rec.geometry
     if rec.groundtruth is None:
         raise HullSlamError(f"{rec.path}: no groundtruth.csv, the study needs the true motion")
-    forward_scale = math.cos(math.radians(g.tilt_deg))
+    scale_x = forward_scale(g, setting.preset)
     rows: dict[str, list] = {k: [] for k in ("k1", "k2", "psr_t", "psr_r", "fc_t", "fc_r",
                                              "time_ms")}
     constraints, times = [], []
@@ -185,7 +185,7 @@ def register_pairs(rec: Recording, frames: dict[int, np.ndarray], k1: Sequence[i
             if k not in frames:
                 frames[k] = rec.frame(k)
         reg = register_sonar(frames[a], frames[b], g, setting.preset, width_px=WIDTH_PX)
-        b1Tb2, _ = body_motion(se3.planar(reg.x_m * forward_scale, reg.y_m, reg.dtheta_rad),
+        b1Tb2, _ = body_motion(se3.planar(reg.x_m * scale_x, reg.y_m, reg.dtheta_rad),
                                reg.cov, (g.mount_x_m, g.mount_y_m))
         # Only the errors are used; a unit covariance keeps planar_errors' check satisfied.
         constraints.append(Odometry(2 * i, 2 * i + 1, b1Tb2, np.eye(6), "sonar"))

@@ -18,9 +18,9 @@ from hullslam import HullSlamError
 from hullslam.config.frontend import SonarOdometryConfig, psr_threshold
 from hullslam.config.schema import SensorsConfig
 from hullslam.constraints import Odometry, planar_covariance
-from hullslam.frontend.registration import register_sonar
+from hullslam.frontend.registration import Preset, ThesisPreset, get_preset, register_sonar
 from hullslam.geometry import se3
-from hullslam.geometry.sonar import waterline_mask
+from hullslam.geometry.sonar import SonarGeometry, waterline_mask
 from hullslam.io.recording import Recording
 from hullslam.trajectory import Trajectory
 
@@ -74,6 +74,15 @@ def calibrated_covariance(cov: np.ndarray, cfg: SonarOdometryConfig) -> np.ndarr
     floors = np.array([cfg.sigma_floor_x_m, cfg.sigma_floor_y_m,
                        np.deg2rad(cfg.sigma_floor_yaw_deg)])
     return d[:, None] * cov * d[None, :] + np.diag(floors ** 2)
+
+
+def forward_scale(geometry: SonarGeometry, preset: str | Preset) -> float:
+    """Factor on the registered forward motion: the thesis's slant-range fans overstate it on
+    the tilted sonar and it scales the forward speed by cos(tilt) (eq. B-1); the default
+    preset's fans are projected onto the plate (1)."""
+    if isinstance(get_preset(preset), ThesisPreset):
+        return float(np.cos(np.deg2rad(geometry.tilt_deg)))
+    return 1.0
 
 
 def body_motion(s1Ts2: np.ndarray, cov_sonar: np.ndarray, mount_xy: tuple[float, float]
@@ -228,9 +237,7 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
     image2, k_loaded = None, -1
     sigma_rp = np.deg2rad(cfg.sigma_roll_pitch_deg)
     psr_min = psr_threshold(cfg)
-    # The thesis's slant-range fans overstate forward motion on the tilted sonar; it scales the
-    # forward speed by cos(tilt) (eq. B-1). Our default fans are projected onto the plate.
-    forward_scale = np.cos(np.deg2rad(geometry.tilt_deg)) if cfg.preset == "thesis" else 1.0
+    scale_x = forward_scale(geometry, cfg.preset)
     for p, (k1, k2) in enumerate(progress(pairs, len(pairs), "register")):
         image1 = image2 if k_loaded == k1 else rec.frame(k1)
         image2, k_loaded = rec.frame(k2), k2
@@ -246,7 +253,7 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
             raise HullSlamError(f"{rec.path}: sonar_odometry.rotation is 'gyro' but there is no "
                                 f"imu.csv")
         dtheta = gyro if cfg.rotation == "gyro" else reg.dtheta_rad
-        s1Ts2 = se3.planar(reg.x_m * forward_scale, reg.y_m, dtheta)
+        s1Ts2 = se3.planar(reg.x_m * scale_x, reg.y_m, dtheta)
         b1Tb2, cov = body_motion(s1Ts2, reg.cov, mount)
         cov = calibrated_covariance(cov, cfg)
         dx, dy, dyaw = b1Tb2[0, 3], b1Tb2[1, 3], se3.yaw_of(b1Tb2)
