@@ -36,3 +36,46 @@ def test_no_rotation_zero_motion_noise_is_isotropic_random_walk():
     pre = preintegrate_rotation(segment(np.zeros(3), duration_s=2.0), 0.02, 0.0)
     np.testing.assert_allclose(pre.b1Rb2, np.eye(3), atol=1e-15)
     np.testing.assert_allclose(pre.cov, np.eye(3) * (0.02 ** 2 * 2.0 + 1e-12), rtol=1e-9)
+
+
+def shifted(seg: ImuSegment, bias_rad_s: np.ndarray) -> ImuSegment:
+    """The segment as read by a gyro whose bias is ``bias_rad_s`` lower (gyro - bias)."""
+    return ImuSegment(seg.key1, seg.key2, seg.t_s, seg.gyro - bias_rad_s, seg.accel)
+
+
+def test_bias_jacobian_matches_reintegration_with_a_shifted_gyro():
+    """d_rot_d_bias against central differences: re-integrate the segment with the gyro
+    shifted by +-eps per axis, Log(R(0)^T R(+-eps)) / eps (right perturbation)."""
+    rng = np.random.default_rng(4)
+    t = np.linspace(0.0, 2.0, 201)
+    # A rate that turns about changing axes (a bilge crossing with steering), so the steps
+    # do not commute and the transport by R_N^T R_k matters.
+    gyro = np.column_stack([0.2 * np.sin(3.0 * t), 0.15 * np.cos(2.0 * t), 0.3 + 0.1 * t])
+    gyro += rng.normal(0.0, 0.01, gyro.shape)
+    seg = ImuSegment(0, 1, t, gyro, np.tile([0.0, 0.0, GRAVITY_MPS2], (len(t), 1)))
+    pre = preintegrate_rotation(seg, 0.01, 0.0)
+    eps = 1e-6
+    num = np.empty((3, 3))
+    for i in range(3):
+        d = np.zeros(3)
+        d[i] = eps
+        plus = preintegrate_rotation(shifted(seg, d), 0.01, 0.0).b1Rb2
+        minus = preintegrate_rotation(shifted(seg, -d), 0.01, 0.0).b1Rb2
+        num[:, i] = (gtsam.Rot3.Logmap(gtsam.Rot3(pre.b1Rb2.T @ plus))
+                     - gtsam.Rot3.Logmap(gtsam.Rot3(pre.b1Rb2.T @ minus))) / (2 * eps)
+    np.testing.assert_allclose(pre.d_rot_d_bias, num, atol=1e-8)
+    # To first order: a bias of 15-30 deg/h over 2 s of turning is corrected to ~5e-9 rad
+    # (the second order, ~(T |b|)^2 |w| T).
+    b = np.deg2rad(np.array([20.0, -15.0, 30.0])) / 3600.0
+    corrected = pre.b1Rb2 @ gtsam.Rot3.Expmap(pre.d_rot_d_bias @ b).matrix()
+    exact = preintegrate_rotation(shifted(seg, b), 0.01, 0.0).b1Rb2
+    assert np.linalg.norm(gtsam.Rot3.Logmap(gtsam.Rot3(corrected.T @ exact))) < 2e-8
+
+
+def test_bias_jacobian_of_a_constant_rate_is_the_right_jacobian():
+    """Integrating w - b for T gives Exp((w - b) T) = Exp(w T) Exp(-Jr(w T) T b) to first
+    order, whatever the number of steps."""
+    w, T = np.array([0.1, -0.2, 0.3]), 1.5
+    pre = preintegrate_rotation(segment(w, n=151, duration_s=T), 0.01, 0.0)
+    Jr = np.asarray(gtsam.Rot3.ExpmapDerivative(w * T))  # GTSAM's right Jacobian of Exp
+    np.testing.assert_allclose(pre.d_rot_d_bias, -Jr * T, atol=1e-12)

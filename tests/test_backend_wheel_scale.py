@@ -22,8 +22,8 @@ CREEP = 0.06  # the wheels over-read by 6 %, the simulator's mean creep
 DT_S = 1.0  # between keyframes
 
 
-def scaled(T1: np.ndarray, T2: np.ndarray, zeta: np.ndarray, s: float):
-    return factors.scaled_between_error(gtsam.Pose3(T1), gtsam.Pose3(T2), zeta, s)
+def scaled(T1: np.ndarray, T2: np.ndarray, zeta: np.ndarray, ratio: float):
+    return factors.scaled_between_error(gtsam.Pose3(T1), gtsam.Pose3(T2), zeta, ratio)
 
 
 def test_scaled_between_jacobians_and_reduction_to_between():
@@ -31,62 +31,63 @@ def test_scaled_between_jacobians_and_reduction_to_between():
     T1 = gtsam.Pose3.Expmap(rng.normal(size=6)).matrix()
     T2 = T1 @ gtsam.Pose3.Expmap(np.array([0.02, -0.01, 0.15, 0.25, 0.04, 0.01])).matrix()
     zeta = np.array([0.01, -0.02, 0.17, 0.27, 0.05, 0.0])
-    s = 0.06
-    err, J1, J2, Js = scaled(T1, T2, zeta, s)
+    r = 1.0 / 1.06
+    err, J1, J2, Jr = scaled(T1, T2, zeta, r)
     np.testing.assert_allclose(J1, numerical(
-        lambda P: scaled(P, T2, zeta, s)[0], T1), atol=1e-8)
+        lambda P: scaled(P, T2, zeta, r)[0], T1), atol=1e-8)
     np.testing.assert_allclose(J2, numerical(
-        lambda P: scaled(T1, P, zeta, s)[0], T2), atol=1e-8)
-    num_s = (scaled(T1, T2, zeta, s + EPS)[0]
-             - scaled(T1, T2, zeta, s - EPS)[0]) / (2 * EPS)
-    np.testing.assert_allclose(Js[:, 0], num_s, atol=1e-8)
-    # At s = 0 it is GTSAM's BetweenFactorPose3 residual.
+        lambda P: scaled(T1, P, zeta, r)[0], T2), atol=1e-8)
+    num_r = (scaled(T1, T2, zeta, r + EPS)[0]
+             - scaled(T1, T2, zeta, r - EPS)[0]) / (2 * EPS)
+    np.testing.assert_allclose(Jr[:, 0], num_r, atol=1e-8)
+    # At ratio 1 it is GTSAM's BetweenFactorPose3 residual.
     between = gtsam.BetweenFactorPose3(1, 2, gtsam.Pose3.Expmap(zeta),
                                        gtsam.noiseModel.Unit.Create(6))
     values = gtsam.Values()
     values.insert(1, gtsam.Pose3(T1))
     values.insert(2, gtsam.Pose3(T2))
-    np.testing.assert_allclose(scaled(T1, T2, zeta, 0.0)[0],
+    np.testing.assert_allclose(scaled(T1, T2, zeta, 1.0)[0],
                                between.unwhitenedError(values), atol=1e-12)
-    # An increment read (1 + s) long is explained exactly by s.
+    # An increment read (1 + s) long is explained exactly by the ratio 1 / (1 + s).
     true = np.array([0.0, 0.0, 0.1, 0.2, 0.0, 0.0])
     T2 = T1 @ gtsam.Pose3.Expmap(true).matrix()
-    np.testing.assert_allclose(scaled(T1, T2, true * 1.06, 0.06)[0], 0.0,
+    np.testing.assert_allclose(scaled(T1, T2, true * 1.06, 1.0 / 1.06)[0], 0.0,
                                atol=1e-12)
 
 
-def test_bounded_scale():
-    assert factors.bounded_scale(0.0, 0.2) == (0.0, 1.0)
-    s, ds = factors.bounded_scale(0.06, 0.2)
-    assert 0.057 < s < 0.06 and ds == pytest.approx(
-        (factors.bounded_scale(0.06 + EPS, 0.2)[0] - factors.bounded_scale(0.06 - EPS, 0.2)[0])
-        / (2 * EPS))
-    assert 0.19 < factors.bounded_scale(1.0, 0.2)[0] < 0.2
-    assert -0.2 < factors.bounded_scale(-1.0, 0.2)[0] < -0.19
+def test_interval_error_is_a_hinge():
+    for x, expect in ((0.9, 0.0), (0.8, -0.03), (1.3, 0.05)):
+        err, J = factors.interval_error(x, 0.83, 1.25)
+        assert err[0] == pytest.approx(expect)
+        num = (factors.interval_error(x + EPS, 0.83, 1.25)[0]
+               - factors.interval_error(x - EPS, 0.83, 1.25)[0]) / (2 * EPS)
+        np.testing.assert_allclose(J[:, 0], num, atol=1e-8)
 
 
-def test_gtsam_wrapper_evaluates_the_numpy_error_and_its_jacobian_on_the_state():
+def values_at(T1: np.ndarray, T2: np.ndarray, r: float) -> gtsam.Values:
+    values = gtsam.Values()
+    values.insert(1, gtsam.Pose3(T1))
+    values.insert(2, gtsam.Pose3(T2))
+    values.insert(3, np.array([r]))
+    return values
+
+
+def test_gtsam_wrappers_evaluate_the_numpy_errors_and_their_jacobians_on_the_state():
     T1 = planar(0.3, -0.2, 0.4)
     T2 = T1 @ planar(0.21, 0.01, 0.05)
     meas = planar(0.22, 0.012, 0.055)
-    f = factors.scaled_between_factor(1, 2, 3, meas, gtsam.noiseModel.Unit.Create(6), 0.2)
-
-    def values_at(u: float) -> gtsam.Values:
-        values = gtsam.Values()
-        values.insert(1, gtsam.Pose3(T1))
-        values.insert(2, gtsam.Pose3(T2))
-        values.insert(3, np.array([u]))
-        return values
-
+    f = factors.scaled_between_factor(1, 2, 3, meas, gtsam.noiseModel.Unit.Create(6))
     zeta = np.asarray(gtsam.Pose3.Logmap(gtsam.Pose3(meas)))
-    u = 0.05
-    np.testing.assert_allclose(f.unwhitenedError(values_at(u)),
-                               scaled(T1, T2, zeta, factors.bounded_scale(u, 0.2)[0])[0],
-                               atol=1e-12)
-    A = f.linearize(values_at(u)).jacobian()[0]  # columns: x1 (6), x2 (6), u (1)
-    num_u = (f.unwhitenedError(values_at(u + EPS)) - f.unwhitenedError(values_at(u - EPS))) \
-        / (2 * EPS)
-    np.testing.assert_allclose(A[:, 12], num_u, atol=1e-8)
+    r = 0.95
+    np.testing.assert_allclose(f.unwhitenedError(values_at(T1, T2, r)),
+                               scaled(T1, T2, zeta, r)[0], atol=1e-12)
+    A = f.linearize(values_at(T1, T2, r)).jacobian()[0]  # columns: x1 (6), x2 (6), r (1)
+    num_r = (f.unwhitenedError(values_at(T1, T2, r + EPS))
+             - f.unwhitenedError(values_at(T1, T2, r - EPS))) / (2 * EPS)
+    np.testing.assert_allclose(A[:, 12], num_r, atol=1e-8)
+    bound = factors.interval_factor(3, 0.83, 1.25, 0.002)
+    np.testing.assert_allclose(bound.unwhitenedError(values_at(T1, T2, 0.8)), [-0.03])
+    assert bound.error(values_at(T1, T2, 1.0)) == 0.0
 
 
 # --- the floor pairing with the wheel front-end -------------------------------------------------
@@ -220,24 +221,34 @@ def test_without_another_source_the_scale_stays_at_its_prior():
         np.testing.assert_allclose(be.estimate().wTb, np.array(chained), atol=1e-5)
 
 
-def test_the_bound_leaves_slip_to_the_robust_kernel():
+def slipping_mission(config: Isam2Config) -> tuple[np.ndarray, float]:
     """All wheels slipping (reading 5x the motion for 95 of 120 keyframes, from the start,
-    before s is known) look like a scale too; the bound keeps s at creep size, so the Cauchy
-    kernel rejects the slipping increments (with bound 1, s climbs to 0.78)."""
+    before s is known), then creep again: the scale states and the final error."""
     slipping = range(5, 100)
     rng = np.random.default_rng(0)
     model, incs = WheelModel(), truth_increments(120)
     wTb = [np.eye(4)]
-    be = Isam2Backend(Isam2Config())
+    be = Isam2Backend(config)
     be.add(Keyframe(0, 0.0), [PosePrior(0, np.eye(4), np.eye(6) * 1e-6)])
     for k, inc in enumerate(incs, start=1):
         wTb.append(wTb[-1] @ inc)
         wheel = wheel_constraint(k, inc, model, 4.0 if k in slipping else CREEP)
         be.add(Keyframe(k, k * DT_S), [wheel, sonar_constraint(k, inc, rng)])
-    _, s = be.wheel_scale()
-    assert np.all((s > 0.0) & (s < 0.15))
+    return be.wheel_scale()[1], final_error_m(be, np.array(wTb))
+
+
+def test_the_bound_leaves_slip_to_the_robust_kernel():
+    """Gross slip looks like a scale too, and the Cauchy kernel's cost (log) still falls as a
+    scale shrinks a gross residual, so the slipping increments pull s up. The bound stops it
+    at creep size; once the slip ends the walk brings s back to the creep. With a bound of
+    0.5, s is still 0.2 at the end: the slip has corrupted the scale."""
+    bound = WheelScaleConfig().bound
+    s, err = slipping_mission(Isam2Config())
+    assert np.all((s > 0.0) & (s < bound + 0.002))
     assert abs(s[-1] - CREEP) < 0.02
-    assert final_error_m(be, np.array(wTb)) < 0.15
+    assert err < 0.15
+    s_loose, _ = slipping_mission(Isam2Config(wheel_scale={"bound": 0.5}))
+    assert s_loose[-1] > 0.15
 
 
 def test_batch_lm_uses_the_same_factors():

@@ -2,7 +2,7 @@
 batch LM (and the shipped ground truth) on GTSAM's City10000 and w10000, all through
 ``Isam2Backend.add``. Commands and recorded results: benchmarks/backend/README.md.
 
-    python benchmarks/backend/bench_backend.py hull [--s-max 160] [--set field=value ...]
+    python benchmarks/backend/bench_backend.py hull [--s-max 160] [--no-lm] [--set field=value ...]
     python benchmarks/backend/bench_backend.py city10000|w10000 [--poses N] [--set ...]
 
 ``--set`` overrides Isam2Config fields (e.g. ``--set relinearize_threshold=1e-4``). Times are
@@ -62,15 +62,18 @@ def pose_diff(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dt, dr
 
 
-def hull_mission(cfg: Isam2Config, s_max_m: float) -> None:
+def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool) -> None:
     """lawnmower_1km (s_max 160 m: the full 1.1 km, ~1.5 h), 1 s keyframes: wheels + IMU (gyro
-    + gravity) + sonar (truth + noise 2 mrad / 1 cm) + hull prior; against batch LM and truth."""
+    + gravity) + sonar (truth + noise 2 mrad / 1 cm) + hull prior; against the truth and (lm)
+    batch LM (~30 min for the full mission: LM's iterates are Values that Python does not hold,
+    so pybind11 copies them into every custom factor call, benchmarks/backend/README.md 3a)."""
     scen = load_config(ScenarioConfig, "configs/scenarios/lawnmower_1km.yaml",
                        [f"mission.area.s_max_m={s_max_m}"])
     mission = simulate_mission(scen)
     ship = mission.ship_poses()
     idx = np.arange(0, len(ship.t), 10)
     t, wTb = ship.t[idx], from_quat(ship.position[idx], ship.quat[idx])
+    girth = mission.frame_motion.g[idx]
     odo = wheel_odometry(mission.wheels, t, WheelModel.from_config(scen.robot,
                                                                    scen.sensors.wheels))
     imu = imu_segments(mission.imu, t)
@@ -93,11 +96,21 @@ def hull_mission(cfg: Isam2Config, s_max_m: float) -> None:
           f"{wall.sum():.1f} s wall, {cpu.sum():.1f} s CPU")
     print(f"  vs truth: final {err[-1]:.3f} m, max {err.max():.3f} m; {len(be.warnings)} "
           "warnings")
+    rel = np.einsum("nji,njk->nik", wTb[:, :3, :3], est[:, :3, :3])  # truth^-1 estimate
+    heading = np.abs(np.rad2deg(np.arctan2(rel[:, 1, 0], rel[:, 0, 0])))
+    flat, bottom = mission.hull.girth_breaks_m[1:3]  # port side -> bilge -> bottom
+    for region, sel in (("side", girth < flat), ("bilge", (girth >= flat) & (girth <= bottom)),
+                        ("bottom", girth > bottom)):
+        if sel.any():
+            print(f"  heading error on the {region:6s} ({sel.sum()} keyframes): median "
+                  f"{np.median(heading[sel]):.2f} deg, max {heading[sel].max():.2f} deg")
     for w in be.warnings[:10]:
         print(f"    {w}")
     for name, sel in (("first 10 min", t - t[0] <= 600), ("first hour", t - t[0] <= 3600),
                       ("last 10 min", t - t[0] >= t[-1] - t[0] - 600), ("all", t >= t[0])):
         print(f"  add() {name:12s} wall: {stats(wall[sel])}; CPU: {stats(cpu[sel])}")
+    if not lm:
+        return
     lm = make_backend(cfg.model_copy(update={"batch": True}), hull=mission.hull)
     feed(lm, per_key, t)
     w0 = time.perf_counter()
@@ -145,6 +158,7 @@ def main() -> None:
     ap.add_argument("what", choices=["hull", "city10000", "w10000"])
     ap.add_argument("--poses", type=int, default=None, help="first N poses (all if omitted)")
     ap.add_argument("--s-max", type=float, default=160.0, help="lawnmower area end s (m)")
+    ap.add_argument("--no-lm", action="store_true", help="hull: skip the batch LM comparison")
     ap.add_argument("--set", nargs="*", default=[], help="Isam2Config field=value (JSON)")
     args = ap.parse_args()
     fields = {}
@@ -157,7 +171,7 @@ def main() -> None:
     print(f"Isam2Config {cfg.model_dump(include=shown)}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     if args.what == "hull":
-        hull_mission(cfg, args.s_max)
+        hull_mission(cfg, args.s_max, not args.no_lm)
     else:
         planar_graph(args.what, cfg, args.poses)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")

@@ -1,7 +1,8 @@
 """Custom factors of the hull graph, as numpy error functions with analytic Jacobians.
 
-Each ``*_error`` function takes numpy poses (``scaled_between_error``: gtsam.Pose3, for speed)
-and returns (error, Jacobians); the ``*_factor`` functions wrap them in ``gtsam.CustomFactor``.
+Each ``*_error`` function takes numpy poses (for speed ``scaled_between_error`` takes
+gtsam.Pose3 and ``gyro_bias_rotation_error`` gtsam.Rot3) and returns (error, Jacobians); the
+``*_factor`` functions wrap them in ``gtsam.CustomFactor``.
 Pose Jacobians are with respect to GTSAM's Pose3 retraction T' = T Exp(xi), xi = (omega, v)
 rotation first, i.e. R' = R Exp(omega), t' = t + R v.
 For that perturbation:  d(R a)/d omega = -R [a]x,  d t/d v = R,  d(R^T b)/d omega = [R^T b]x.
@@ -180,35 +181,39 @@ def depth_bias_error(wTb: np.ndarray, bias_m: float, lever_b: np.ndarray, depth_
     return err, J, np.ones((1, 1))
 
 
-def scaled_between_error(wTb1: gtsam.Pose3, wTb2: gtsam.Pose3, zeta: np.ndarray, scale: float
+def scaled_between_error(wTb1: gtsam.Pose3, wTb2: gtsam.Pose3, zeta: np.ndarray, ratio: float
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Between residual of an odometry that over-reads by (1 + scale) (6,), with d/d xi1,
-    d/d xi2 (6, 6) and d/d scale (6, 1). The poses are gtsam.Pose3 (this runs on every
-    relinearisation of every wheel factor; GTSAM's own Pose3 algebra is half the cost of
-    numpy matrices here).
+    """Between residual of an odometry whose increments are 1 / ratio times the true motion
+    (6,), with d/d xi1, d/d xi2 (6, 6) and d/d ratio (6, 1). The poses are gtsam.Pose3 (this
+    runs on every relinearisation of every wheel factor; GTSAM's own Pose3 algebra is half the
+    cost of numpy matrices here).
 
     zeta (6,): Log of the measured b1Tb2 (rotation first). Creep scales the wheel speed and the
-    turn rate alike, so a measured increment is Exp((1 + s) xi_true): the prediction un-scales
-    it, Z(s) = Exp(zeta / (1 + s)), and the residual is Log(Z(s)^-1 T1^-1 T2), GTSAM's
-    BetweenFactorPose3 residual at s = 0. With E = Z^-1 T12 and e = Log E:
-    d e/d xi2 = Jr^-1(e); d e/d xi1 = -Jr^-1(e) Ad(T12^-1); and since Z(s + d) = Z(s)
-    Exp(zeta c' d) exactly (same direction), c = 1 / (1 + s): d e/d s = Jr^-1(e) Ad(E^-1) zeta
-    / (1 + s)^2.
+    turn rate alike, so a measured increment is Exp(xi_true / ratio) (ratio = 1 / (1 + s) for
+    wheels that over-read by s): the prediction scales it back, Z = Exp(ratio zeta), and the
+    residual is Log(Z^-1 T1^-1 T2), GTSAM's BetweenFactorPose3 residual at ratio 1. In the
+    ratio the residual is linear to first order (Gauss-Newton's model of it is exact but for
+    the Log), which over-read fractions s or bounded reparametrisations of s are not. With
+    E = Z^-1 T12 and e = Log E: d e/d xi2 = Jr^-1(e); d e/d xi1 = -Jr^-1(e) Ad(T12^-1); and
+    since Z(ratio + d) = Z Exp(d zeta) exactly (same direction):
+    d e/d ratio = -Jr^-1(e) Ad(E^-1) zeta.
     """
     T12 = wTb1.between(wTb2)
-    c = 1.0 / (1.0 + scale)
-    E = gtsam.Pose3.Expmap(zeta * c).between(T12)
+    E = gtsam.Pose3.Expmap(zeta * ratio).between(T12)
     Jinv = gtsam.Pose3.LogmapDerivative(E)
     J1 = -Jinv @ T12.inverse().AdjointMap()
-    Js = (Jinv @ (E.inverse().AdjointMap() @ zeta) * (c * c))[:, None]
-    return gtsam.Pose3.Logmap(E), J1, Jinv, Js
+    Jr = -(Jinv @ (E.inverse().AdjointMap() @ zeta))[:, None]
+    return gtsam.Pose3.Logmap(E), J1, Jinv, Jr
 
 
-def bounded_scale(u: float, bound: float) -> tuple[float, float]:
-    """The scale s = bound tanh(u / bound) of the state u and ds/du: s = u near 0, never beyond
-    +-bound (creep is a few %; an over-read beyond it is slip, for the robust kernel to see)."""
-    th = math.tanh(u / bound)
-    return bound * th, 1.0 - th * th
+def interval_error(x: float, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far x lies outside [lo, hi] (1,) and its derivative (1, 1): zero inside, linear
+    outside (a hinge: each piece is linear, so Gauss-Newton's model of it is exact)."""
+    if x < lo:
+        return np.array([x - lo]), np.ones((1, 1))
+    if x > hi:
+        return np.array([x - hi]), np.ones((1, 1))
+    return np.zeros(1), np.zeros((1, 1))
 
 
 def bearing_range_error(wTb: np.ndarray, w_l: np.ndarray, bTs: np.ndarray, bearing_rad: float,
@@ -263,23 +268,34 @@ def depth_factor(key: int, depth_m: float, sigma_m: float, lever_b: np.ndarray,
     return gtsam.CustomFactor(noise, [key, bias_key], error_biased)
 
 
-def scaled_between_factor(key1: int, key2: int, scale_key: int, b1Tb2: np.ndarray,
-                          noise: gtsam.noiseModel.Base, bound: float) -> gtsam.CustomFactor:
-    """Odometry from key1 to key2 measured by a source that over-reads by (1 + s), s =
-    ``bounded_scale(u, bound)`` of the 1-vector state u at scale_key (wheel creep); see
-    ``scaled_between_error``."""
+def scaled_between_factor(key1: int, key2: int, ratio_key: int, b1Tb2: np.ndarray,
+                          noise: gtsam.noiseModel.Base) -> gtsam.CustomFactor:
+    """Odometry from key1 to key2 measured by a source whose increments are 1 / ratio times the
+    motion, ratio the 1-vector state at ratio_key (wheel creep); see ``scaled_between_error``."""
     zeta = np.asarray(gtsam.Pose3.Logmap(gtsam.Pose3(np.asarray(b1Tb2, dtype=float))))
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
-        k1, k2, ks = this.keys()
-        scale, ds_du = bounded_scale(float(values.atVector(ks)[0]), bound)
-        err, J1, J2, Js = scaled_between_error(values.atPose3(k1), values.atPose3(k2), zeta,
-                                               scale)
+        k1, k2, kr = this.keys()
+        err, J1, J2, Jr = scaled_between_error(values.atPose3(k1), values.atPose3(k2), zeta,
+                                               float(values.atVector(kr)[0]))
         if H is not None:
-            H[0], H[1], H[2] = J1, J2, Js * ds_du
+            H[0], H[1], H[2] = J1, J2, Jr
         return err
 
-    return gtsam.CustomFactor(noise, [key1, key2, scale_key], error)
+    return gtsam.CustomFactor(noise, [key1, key2, ratio_key], error)
+
+
+def interval_factor(key: int, lo: float, hi: float, sigma: float) -> gtsam.CustomFactor:
+    """A 1-vector state inside [lo, hi]: free inside, beyond it ``interval_error`` / sigma."""
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, sigma)
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        err, J = interval_error(float(values.atVector(this.keys()[0])[0]), lo, hi)
+        if H is not None:
+            H[0] = J
+        return err
+
+    return gtsam.CustomFactor(noise, [key], error)
 
 
 def hull_surface_factor(key: int, hull: Hull, sigma_height_m: float, sigma_tilt_rad: float,
@@ -318,6 +334,55 @@ def rotation_between_factor(key1: int, key2: int, b1Rb2: np.ndarray, cov: np.nda
     noise = gtsam.noiseModel.Gaussian.SqrtInformation(R, False)  # not "smart": keep the zeros
     meas = gtsam.Pose3(gtsam.Rot3(np.asarray(b1Rb2, dtype=float)), np.zeros(3))
     return gtsam.BetweenFactorPose3(key1, key2, meas, noise)
+
+
+def gyro_bias_rotation_error(wRb1: gtsam.Rot3, wRb2: gtsam.Rot3, b1Rb2: gtsam.Rot3,
+                             d_rot_d_bias: np.ndarray, bias_rad_s: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Gyro rotation residual with a constant gyro bias b (3,) (rad/s, body frame) as a state:
+    Log(M^T R1^T R2) (3,) with M = b1Rb2 Exp(J b), and d/d xi1, d/d xi2 (3, 6), d/d b (3, 3).
+    The rotations are gtsam.Rot3 (this runs on every relinearisation of every gyro factor;
+    with GTSAM's own Rot3 algebra it took 0.6 of the time it took on numpy matrices).
+
+    b1Rb2 and J = d_rot_d_bias (3, 3) come from ``imu.preintegrate_rotation`` of the raw gyro
+    (integrated at b = 0; M is the first-order correction for the bias, the standard on-
+    manifold preintegration result). With E = M^T R1^T R2 and e = Log E: d e/d xi2 = Jr^-1(e),
+    d e/d xi1 = -Jr^-1(e) R2^T R1 as for ``rotation_between_error``, and since
+    Exp(J (b + d)) = Exp(J b) Exp(Jr(J b) J d), M^T turns by Exp(-Jr(J b) J d) on the left:
+    d e/d b = -Jr^-1(e) E^T Jr(J b) J.
+    """
+    phi = d_rot_d_bias @ bias_rad_s
+    R12 = wRb1.between(wRb2)
+    E = b1Rb2.compose(gtsam.Rot3.Expmap(phi)).between(R12)
+    err = gtsam.Rot3.Logmap(E)
+    Jinv = gtsam.Rot3.LogmapDerivative(err)
+    J1 = np.zeros((3, 6))
+    J2 = np.zeros((3, 6))
+    J1[:, :3] = -Jinv @ R12.inverse().matrix()
+    J2[:, :3] = Jinv
+    Jb = -Jinv @ E.inverse().matrix() @ gtsam.Rot3.ExpmapDerivative(phi) @ d_rot_d_bias
+    return err, J1, J2, Jb
+
+
+def gyro_bias_rotation_factor(key1: int, key2: int, bias_key: int, b1Rb2: np.ndarray,
+                              d_rot_d_bias: np.ndarray, cov: np.ndarray) -> gtsam.CustomFactor:
+    """Relative rotation from the gyro between two Pose3 states, corrected by the gyro-bias
+    state at bias_key (a 3-vector, rad/s); cov (3, 3): the white noise and only the part of
+    the bias the state does not follow. See ``gyro_bias_rotation_error``."""
+    meas = gtsam.Rot3(np.asarray(b1Rb2, dtype=float))
+    jac = np.asarray(d_rot_d_bias, dtype=float)
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H: list | None) -> np.ndarray:
+        k1, k2, kb = this.keys()
+        err, J1, J2, Jb = gyro_bias_rotation_error(
+            values.atPose3(k1).rotation(), values.atPose3(k2).rotation(), meas, jac,
+            values.atVector(kb))
+        if H is not None:
+            H[0], H[1], H[2] = J1, J2, Jb
+        return err
+
+    noise = gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))
+    return gtsam.CustomFactor(noise, [key1, key2, bias_key], error)
 
 
 def bearing_range_factor(pose_key: int, landmark_key: int, bTs: np.ndarray, bearing_rad: float,

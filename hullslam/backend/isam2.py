@@ -3,11 +3,16 @@
 State: one Pose3 per keyframe, X(k) = wTb in the world frame (the ship frame when the hull is
 known), one Point3 per landmark, L(j), and (``depth_bias.estimate``) one constant depth-sensor
 offset B = b(0), a 1-vector in m, with a prior from the config, and (``wheel_scale.estimate``)
-the wheel odometry's scale S(k) = u(k), a 1-vector per keyframe with wheel odometry (the wheels
-read (1 + s) x the true motion: creep; s = bound tanh(u / bound)), a prior on the first and a
-random walk between consecutive ones (one constant S for the mission when the walk's sigma is
-0). No velocity or IMU bias states: the IMU enters as a gyro-preintegrated relative rotation
-plus an accelerometer gravity direction (see imu.py).
+the wheel odometry's scale S(k) = r(k), a 1-vector per keyframe with wheel odometry: the ratio
+of the true motion to what the wheels read, r = 1 / (1 + s) for wheels that over-read by s
+(creep), with a prior on the first, a random walk between consecutive ones (one constant S for
+the mission when the walk's sigma is 0) and a bound |s| <= ``wheel_scale.bound``, and
+(``imu.gyro_bias_state.estimate``, off by default) the gyro's bias G(k) = g(k), a 3-vector in
+rad/s in the body frame per keyframe with an ImuSegment, with a zero-mean prior on the first and
+a random walk between consecutive ones (one constant G for the mission when the walk is 0, the
+default). No velocity or accelerometer-bias states: the IMU enters as a gyro-preintegrated
+relative rotation (corrected to first order by G when estimated) plus an accelerometer gravity
+direction (see imu.py).
 
 Constraint -> factor:
   PosePrior          PriorFactorPose3
@@ -17,7 +22,8 @@ Constraint -> factor:
   LoopClosure        BetweenFactorPose3 with ``loop_closure_robust``
   DepthPrior         CustomFactor on -z of the sensor point (analytic Jacobian), + B if estimated
   HullSurfacePrior   CustomFactor: height along the normal, body z along the normal
-  ImuSegment         BetweenFactorPose3 with rotation-only information + AttitudeFactorPose3
+  ImuSegment         BetweenFactorPose3 with rotation-only information + AttitudeFactorPose3;
+                     with the bias state the rotation is a CustomFactor on X(k-1), X(k), G
   LandmarkObservation CustomFactor bearing-range of the sonar (bTs), robust
 A keyframe whose constraints cannot place it (all invalid or none relative) is kept with a weak
 prior at its predicted pose; a failing update is rolled back and that keyframe is kept the same
@@ -75,6 +81,11 @@ def S(k: int) -> int:
     return gtsam.symbol("s", k)
 
 
+def G(k: int) -> int:
+    """The gyro bias of the gyro factors added with keyframe k (a 3-vector, rad/s, body)."""
+    return gtsam.symbol("g", k)
+
+
 def robust(base: gtsam.noiseModel.Base, cfg: RobustConfig) -> gtsam.noiseModel.Base:
     """Wrap a noise model in the configured M-estimator (or return it for "none")."""
     m = gtsam.noiseModel.mEstimator
@@ -96,6 +107,9 @@ def isam2_params(cfg: Isam2Config) -> gtsam.ISAM2Params:
     thresholds.insert(("l", np.full(3, cfg.relinearize_threshold)))
     thresholds.insert(("b", np.full(1, cfg.relinearize_threshold)))
     thresholds.insert(("s", np.full(1, cfg.relinearize_threshold)))
+    # A gyro-bias change d turns a keyframe's gyro rotation by T d (T <= max_interval_s):
+    # relinearise when that reaches the pose rotation threshold.
+    thresholds.insert(("g", np.full(3, rot / cfg.keyframes.max_interval_s)))
     params.setRelinearizeThreshold(thresholds)
     params.relinearizeSkip = cfg.relinearize_skip
     params.enablePartialRelinearizationCheck = cfg.partial_relinearization_check
@@ -132,6 +146,8 @@ class Isam2Backend:
         # one is linked to by the random walk.
         self._scale_keyframes: list[int] = []
         self._scale_last: tuple[int, float] | None = None
+        self._bias_keyframes: list[int] = []  # the same for the gyro bias states
+        self._bias_last: tuple[int, float] | None = None
         self._isam = self._new_isam()
         self._result: gtsam.Values | None = None  # cached estimate
         self._marginals: gtsam.Marginals | None = None
@@ -180,7 +196,7 @@ class Isam2Backend:
                 new.add(gtsam.BetweenFactorPose3(X(c.key1), X(c.key2), gtsam.Pose3(c.b1Tb2),
                                                  noise) if scale is None else
                         factors.scaled_between_factor(X(c.key1), X(c.key2), scale, c.b1Tb2,
-                                                      noise, self.config.wheel_scale.bound))
+                                                      noise))
                 placed = placed or (c.key2 == k and c.key1 != k)
             elif isinstance(c, DepthPrior):
                 new.add(factors.depth_factor(X(c.key), c.depth_m, c.sigma_m, c.lever_b,
@@ -192,7 +208,7 @@ class Isam2Backend:
                 new.add(factors.hull_surface_factor(X(c.key), self.hull, c.sigma_height_m,
                                                     c.sigma_tilt_rad, self._hull_region))
             elif isinstance(c, ImuSegment):
-                self._add_imu(new, c)
+                self._add_imu(new, values, c, keyframe)
             elif isinstance(c, LandmarkObservation):
                 self._add_landmark(new, values, c, guess if c.key == k else
                                    self._pose_of(c.key))
@@ -207,6 +223,9 @@ class Isam2Backend:
         if values.exists(S(k)) and self._initial.exists(S(k)):  # made here, not rolled back
             self._scale_keyframes.append(k)
             self._scale_last = (S(k), keyframe.t_s)
+        if values.exists(G(k)) and self._initial.exists(G(k)):  # as for the scale
+            self._bias_keyframes.append(k)
+            self._bias_last = (G(k), keyframe.t_s)
 
     def estimate(self) -> Estimate:
         result = self._values()
@@ -236,10 +255,17 @@ class Isam2Backend:
         """The estimated wheel scale: keyframe keys (K,) that have a state and s (K,), the
         fraction the wheels over-read (0.06 = 6 %); empty without the state (``wheel_scale.
         estimate`` off, or no wheel odometry). With a constant scale (no walk) K = 1."""
-        result, bound = self._values(), self.config.wheel_scale.bound
+        result = self._values()
         keys = np.array(self._scale_keyframes, dtype=int)
-        return keys, np.array([factors.bounded_scale(float(result.atVector(S(int(k)))[0]),
-                                                     bound)[0] for k in keys])
+        return keys, np.array([1.0 / float(result.atVector(S(int(k)))[0]) - 1.0 for k in keys])
+
+    def gyro_bias(self) -> tuple[np.ndarray, np.ndarray]:
+        """The estimated gyro bias: keyframe keys (K,) that have a state and b (K, 3) in rad/s,
+        body frame (the gyro reads rate + b); empty without the state (``imu.gyro_bias_state.
+        estimate`` off, or no ImuSegment). With a constant bias (no walk) K = 1."""
+        result = self._values()
+        keys = np.array(self._bias_keyframes, dtype=int)
+        return keys, np.array([result.atVector(G(int(k))) for k in keys]).reshape(-1, 3)
 
     def graph_error(self) -> float:
         """The graph's error 0.5 sum |whitened residual|^2 (robust: the kernels' cost) at the
@@ -254,7 +280,8 @@ class Isam2Backend:
     def write_g2o(self, path: Path | str) -> None:
         """The graph's poses and pose-pose/prior factors as g2o (custom factors are not
         representable in g2o and are left out by gtsam.writeG2o; the gyro's rotation-only
-        factors are EDGE_SE3 with zero translation information)."""
+        factors are EDGE_SE3 with zero translation information, or, with the gyro-bias state,
+        custom factors and left out)."""
         gtsam.writeG2o(self._graph, self._values(), str(path))
 
     # --- internals -----------------------------------------------------------------------------
@@ -319,7 +346,9 @@ class Isam2Backend:
 
         S(k) is made at the first such factor of keyframe k: with the prior if it is the
         first, else starting at the latest state's estimate and linked to it by the random
-        walk over the time between them. Without a walk the first state is the only one.
+        walk over the time between them; each with the bound. Without a walk the first state
+        is the only one. The state is the ratio r = 1 / (1 + s); the config's numbers are on s
+        (prior sigma and walk to first order: dr = -ds / (1 + s)^2).
         """
         cfg = self.config.wheel_scale
         if not (cfg.estimate and isinstance(c, Odometry) and c.source == WHEEL_SOURCE):
@@ -329,15 +358,18 @@ class Isam2Backend:
         key = S(keyframe.key)
         if values.exists(key):
             return key
-        if self._scale_last is None:  # the prior, on the state u: s = bound tanh(u / bound)
-            u0 = np.array([cfg.bound * np.arctanh(cfg.prior_mean / cfg.bound)])
-            values.insert(key, u0)
-            graph.add(gtsam.PriorFactorVector(key, u0, gtsam.noiseModel.Isotropic.Sigma(
-                1, cfg.prior_sigma)))
+        graph.add(factors.interval_factor(key, 1.0 / (1.0 + cfg.bound), 1.0 / (1.0 - cfg.bound),
+                                          cfg.bound_sigma))
+        if self._scale_last is None:
+            r0 = np.array([1.0 / (1.0 + cfg.prior_mean)])
+            values.insert(key, r0)
+            graph.add(gtsam.PriorFactorVector(key, r0, gtsam.noiseModel.Isotropic.Sigma(
+                1, cfg.prior_sigma * r0[0] ** 2)))
             return key
         last, t_last = self._scale_last
         values.insert(key, self._vector_of(last))
-        sigma = cfg.random_walk_sigma_per_sqrt_s * np.sqrt(max(keyframe.t_s - t_last, 1e-6))
+        sigma = (cfg.random_walk_sigma_per_sqrt_s * np.sqrt(max(keyframe.t_s - t_last, 1e-6))
+                 / (1.0 + cfg.prior_mean) ** 2)
         graph.add(gtsam.BetweenFactorVector(last, key, np.zeros(1),
                                             gtsam.noiseModel.Isotropic.Sigma(1, sigma)))
         return key
@@ -361,6 +393,33 @@ class Isam2Backend:
                 "the front-end's WheelModel.floor_frac")
         return cov
 
+    def _gyro_bias_key(self, keyframe: Keyframe, graph: gtsam.NonlinearFactorGraph,
+                       values: gtsam.Values) -> int:
+        """The gyro-bias state of the gyro factors added with ``keyframe``.
+
+        G(k) is made at the first ImuSegment of keyframe k: with the prior (mean 0) if it is
+        the first, else starting at the latest state's estimate and linked to it by the random
+        walk over the time between them. Without a walk the first state is the only one.
+        """
+        cfg = self.config.imu.gyro_bias_state
+        if self._bias_last is not None and cfg.random_walk_deg_h_per_sqrt_s == 0.0:
+            return self._bias_last[0]  # one constant per mission
+        key = G(keyframe.key)
+        if values.exists(key):
+            return key
+        if self._bias_last is None:
+            values.insert(key, np.zeros(3))
+            graph.add(gtsam.PriorFactorVector(key, np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(
+                3, np.deg2rad(cfg.prior_sigma_deg_h) / 3600.0)))
+            return key
+        last, t_last = self._bias_last
+        values.insert(key, self._vector_of(last))
+        sigma = (np.deg2rad(cfg.random_walk_deg_h_per_sqrt_s) / 3600.0
+                 * np.sqrt(max(keyframe.t_s - t_last, 1e-6)))
+        graph.add(gtsam.BetweenFactorVector(last, key, np.zeros(3),
+                                            gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
+        return key
+
     def _vector_of(self, key: int) -> np.ndarray:
         if self._result is not None:
             return np.asarray(self._result.atVector(key))
@@ -373,11 +432,21 @@ class Isam2Backend:
         return gtsam.PriorFactorPose3(X(k), gtsam.Pose3(guess),
                                       gtsam.noiseModel.Diagonal.Sigmas(sig))
 
-    def _add_imu(self, graph: gtsam.NonlinearFactorGraph, seg: ImuSegment) -> None:
+    def _add_imu(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values,
+                 seg: ImuSegment, keyframe: Keyframe) -> None:
+        """The gyro rotation (with the bias state if estimated) and the gravity direction."""
         cfg = self.config.imu
+        state = cfg.gyro_bias_state
+        bias_deg_h = state.residual_deg_h if state.estimate else cfg.gyro_bias_deg_h
         pre = preintegrate_rotation(seg, np.deg2rad(cfg.gyro_noise_deg_s_rthz),
-                                    np.deg2rad(cfg.gyro_bias_deg_h) / 3600.0)
-        graph.add(factors.rotation_between_factor(X(seg.key1), X(seg.key2), pre.b1Rb2, pre.cov))
+                                    np.deg2rad(bias_deg_h) / 3600.0)
+        if state.estimate:
+            graph.add(factors.gyro_bias_rotation_factor(
+                X(seg.key1), X(seg.key2), self._gyro_bias_key(keyframe, graph, values),
+                pre.b1Rb2, pre.d_rot_d_bias, pre.cov))
+        else:
+            graph.add(factors.rotation_between_factor(X(seg.key1), X(seg.key2), pre.b1Rb2,
+                                                      pre.cov))
         if cfg.gravity and pre.up_b2 is not None and pre.dynamic_mps2 <= cfg.max_dynamic_mps2:
             graph.add(factors.gravity_factor(X(seg.key2), pre.up_b2,
                                              np.deg2rad(cfg.gravity_sigma_deg)))

@@ -39,11 +39,54 @@ class KeyframePolicy(StrictModel):
         return self
 
 
+class GyroBiasConfig(StrictModel):
+    """The gyro's bias (3-vector in the body frame, rad/s) as a state: gyro = rate + b + noise.
+
+    The simulated gyro (``sensors.imu``, after the Xsens MTi-20) has a constant per mission,
+    drawn with sigma = bias stability (18 deg/h), plus a Gauss-Markov part of sd 18 / 0.617 =
+    29 deg/h (its Allan deviation peaks at the stability) and correlation time 100 s. On a
+    vertical side gravity observes the rotation about the hull normal (body z) and the hull
+    prior the tilt, so there the bias is observable; on the flat bottom body z is vertical and
+    its bias is not (the heading drifts with it). With ``estimate`` there is one b_k per
+    keyframe that has an ImuSegment, each gyro factor k-1 -> k corrects its rotation by b_k to
+    first order, and consecutive b are linked by a random walk, or one b for the mission: the
+    bias learned on a side carries over to where it is not observable.
+
+    prior_sigma_deg_h: prior on the first b (mean 0), per axis: the simulator's constant and
+    stationary Gauss-Markov part together, sqrt(18^2 + 29^2) = 34 deg/h. random_walk_deg_h_
+    per_sqrt_s: the walk of b; a Gauss-Markov part of sd q and correlation time tau moves like a
+    random walk of q sqrt(2 / tau) over times below tau (29 deg/h and 100 s give 4.1); 0 makes
+    b one constant per mission. residual_deg_h: the part of the bias the state does not follow,
+    kept in each gyro factor's covariance as ``ImuFactorConfig.gyro_bias_deg_h`` is without the
+    state (which it replaces there): the Gauss-Markov part with a constant b, 0 with the walk.
+
+    Defaults (measured with wheels + IMU + hull prior from the side to the bottom, simulated
+    with heading_side.yaml's robot and sensors): off. With a constant bias (40 deg/h
+    injected) one b learned on the side cuts the mean heading error on the bottom ~3-10x (27
+    min mission: 2.58 -> 0.26 deg). With the simulator's own bias, whose Gauss-Markov part is
+    larger than its constant, the side's b is only partly the bottom's and no setting beats no
+    state reliably: 27 min, 2 seeds, mean bottom error 2.19 / 0.32 deg without the state, 1.11
+    / 0.83 with one b, 0.75 / 1.59 with a walk of 1, 2.95 / 0.69 with the walk of 4.1 (which
+    forgets the side within ~(34 / 4.1)^2 = 70 s); 11 min, 6 seeds: 0.69, 0.74, 0.59, 0.53.
+    And it costs: a long-memory b links the poses far apart, a change of it turns every later
+    heading, and on the 1 km mission (sonar stand-in) iSAM2 took 984 s CPU with one b and 504 s
+    with a walk of 1 against 130 s without (add() median 156 / 28 / 16 ms; bottom heading
+    error median 1.54 / 0.60 / 3.50 deg). When on, one constant (the default walk of 0) is the
+    model for a gyro whose bias is mostly a turn-on constant.
+    """
+
+    estimate: bool = False
+    prior_sigma_deg_h: float = Field(34.0, gt=0, le=36000)
+    random_walk_deg_h_per_sqrt_s: float = Field(0.0, ge=0, le=3600)
+    residual_deg_h: float = Field(29.0, ge=0, le=3600)
+
+
 class ImuFactorConfig(StrictModel):
     """How ImuSegments become factors: gyro rotation preintegration + a gravity direction.
 
     gyro_noise_deg_s_rthz: white gyro noise density used for the preintegrated covariance.
-    gyro_bias_deg_h: uncompensated gyro bias, added as a random-walk-like term per second.
+    gyro_bias_deg_h: uncompensated gyro bias, added as a random-walk-like term per second
+    (without the bias state; ``gyro_bias_state`` replaces it by its ``residual_deg_h``).
     gravity_sigma_deg: 1-sigma of the accelerometer-mean gravity direction per keyframe (covers
     the robot's own accelerations, bias and misalignment).
     max_dynamic_mps2: segments whose mean specific force differs from g by more than this are
@@ -55,6 +98,7 @@ class ImuFactorConfig(StrictModel):
     gravity_sigma_deg: float = Field(0.5, gt=0, le=30)
     max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
     gravity: bool = True  # use the gravity-direction factor (attitude) at all
+    gyro_bias_state: GyroBiasConfig = GyroBiasConfig()
 
 
 class DepthBiasConfig(StrictModel):
@@ -88,10 +132,13 @@ class WheelScaleConfig(StrictModel):
     calibrated robot would set its measured creep and ~0.01. random_walk_sigma_per_sqrt_s: the
     walk of s (1/sqrt(s)); a Gauss-Markov walk of sd q and correlation time tau moves like a
     random walk of q sqrt(2 / tau) over times below tau: 1 % and 20 s give 0.003; 0 makes s one
-    constant per mission. bound: |s| stays below it (s = bound tanh(u / bound) of the state u,
-    so s = u for |u| << bound, and prior and walk are on u): slip of all wheels looks like a
-    scale too, and unbounded the state would explain it (measured: s = 1.45 over a slime
-    patch, the wheels then never rejected); creep of a few % must not reach it.
+    constant per mission. The state is the ratio r = 1 / (1 + s) of the true motion to the
+    wheels', in which the wheel residual is linear; prior and walk are converted to it.
+    bound, bound_sigma: |s| <= bound, a hinge on r (zero inside, linear beyond with this sigma):
+    slip of all wheels looks like a scale too, and unbounded the state would explain it
+    (measured: s = 1.45 over a slime patch, the wheels then never rejected); creep of a few %
+    must not reach it. (A saturating reparametrisation, s = bound tanh(u / bound), made
+    Gauss-Newton go round a two-cycle where the slime pushed s near the bound.)
 
     The pairing with the front-end: the wheel odometry's covariance carries a floor for the
     uncalibrated creep (``WheelModel.floor_frac`` and ``floor_turn_frac``, 6 % of the distance
@@ -109,7 +156,8 @@ class WheelScaleConfig(StrictModel):
     random_walk_sigma_per_sqrt_s: float = Field(0.003, ge=0, le=1)
     frontend_floor_frac: float = Field(0.06, ge=0, le=1)
     residual_floor_frac: float = Field(0.01, ge=0, le=1)
-    bound: float = Field(0.2, gt=0, le=1)
+    bound: float = Field(0.2, gt=0, lt=1)
+    bound_sigma: float = Field(0.002, gt=0, le=1)
 
     @model_validator(mode="after")
     def _consistent(self) -> WheelScaleConfig:
