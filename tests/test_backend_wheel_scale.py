@@ -251,6 +251,19 @@ def test_the_bound_leaves_slip_to_the_robust_kernel():
     assert s_loose[-1] > 0.15
 
 
+def test_extra_updates_converge():
+    """Gauss-Newton on the scaled wheel factors settles: further updates relinearise nothing
+    and do not raise the error (a cycle would relinearise the same variables every time)."""
+    be, _ = run_mission(Isam2Config(), n=60)
+    errors, relinearised = [be.graph_error()], []
+    for _ in range(4):
+        relinearised.append(be.iterate())
+        errors.append(be.graph_error())
+    assert relinearised[-1] == 0
+    assert errors[-1] <= errors[0] * (1.0 + 1e-6)
+    assert Isam2Backend(Isam2Config(batch=True)).iterate() == 0
+
+
 def test_batch_lm_uses_the_same_factors():
     inc, batch = run_mission(Isam2Config(), n=60), run_mission(Isam2Config(batch=True), n=60)
     keys_i, s_i = inc[0].wheel_scale()

@@ -2,7 +2,8 @@
 batch LM (and the shipped ground truth) on GTSAM's City10000 and w10000, all through
 ``Isam2Backend.add``. Commands and recorded results: benchmarks/backend/README.md.
 
-    python benchmarks/backend/bench_backend.py hull [--s-max 160] [--no-lm] [--set field=value ...]
+    python benchmarks/backend/bench_backend.py hull [--s-max 160] [--no-lm] [--extra-updates N]
+        [--set field=value ...]
     python benchmarks/backend/bench_backend.py city10000|w10000 [--poses N] [--set ...]
 
 ``--set`` overrides Isam2Config fields (e.g. ``--set relinearize_threshold=1e-4``). Times are
@@ -62,11 +63,14 @@ def pose_diff(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dt, dr
 
 
-def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool) -> None:
+def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool, extra_updates: int) -> None:
     """lawnmower_1km (s_max 160 m: the full 1.1 km, ~1.5 h), 1 s keyframes: wheels + IMU (gyro
     + gravity) + sonar (truth + noise 2 mrad / 1 cm) + hull prior; against the truth and (lm)
     batch LM (~30 min for the full mission: LM's iterates are Values that Python does not hold,
-    so pybind11 copies them into every custom factor call, benchmarks/backend/README.md 3a)."""
+    so pybind11 copies them into every custom factor call, benchmarks/backend/README.md 3a).
+    extra_updates: iSAM2 update() calls after the last keyframe, each printed with the variables
+    it relinearised and the graph error: converged, the first few relinearise and then none;
+    a Gauss-Newton cycle relinearises the same variables every time (README 3b)."""
     scen = load_config(ScenarioConfig, "configs/scenarios/lawnmower_1km.yaml",
                        [f"mission.area.s_max_m={s_max_m}"])
     mission = simulate_mission(scen)
@@ -106,6 +110,10 @@ def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool) -> None:
                   f"{np.median(heading[sel]):.2f} deg, max {heading[sel].max():.2f} deg")
     for w in be.warnings[:10]:
         print(f"    {w}")
+    for i in range(extra_updates):
+        relinearised = be.iterate()
+        print(f"  extra update {i + 1}: relinearised {relinearised}, graph error "
+              f"{be.graph_error():.3f}")
     for name, sel in (("first 10 min", t - t[0] <= 600), ("first hour", t - t[0] <= 3600),
                       ("last 10 min", t - t[0] >= t[-1] - t[0] - 600), ("all", t >= t[0])):
         print(f"  add() {name:12s} wall: {stats(wall[sel])}; CPU: {stats(cpu[sel])}")
@@ -159,6 +167,8 @@ def main() -> None:
     ap.add_argument("--poses", type=int, default=None, help="first N poses (all if omitted)")
     ap.add_argument("--s-max", type=float, default=160.0, help="lawnmower area end s (m)")
     ap.add_argument("--no-lm", action="store_true", help="hull: skip the batch LM comparison")
+    ap.add_argument("--extra-updates", type=int, default=0,
+                    help="hull: iSAM2 updates after the last keyframe (a convergence check)")
     ap.add_argument("--set", nargs="*", default=[], help="Isam2Config field=value (JSON)")
     args = ap.parse_args()
     fields = {}
@@ -171,7 +181,7 @@ def main() -> None:
     print(f"Isam2Config {cfg.model_dump(include=shown)}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     if args.what == "hull":
-        hull_mission(cfg, args.s_max, not args.no_lm)
+        hull_mission(cfg, args.s_max, not args.no_lm, args.extra_updates)
     else:
         planar_graph(args.what, cfg, args.poses)
     print(f"load average at the end {os.getloadavg()[0]:.1f}")

@@ -272,6 +272,14 @@ class Isam2Backend:
         current estimate."""
         return float(self._graph.error(self._values()))
 
+    def iterate(self) -> int:
+        """One more iSAM2 update without new factors (e.g. before reading the final estimate);
+        returns the number of variables it relinearised (batch mode: 0, LM iterates anyway)."""
+        if self.config.batch:
+            return 0
+        self._result, self._marginals = None, None
+        return int(self._isam.update().getVariablesRelinearized())
+
     @property
     def graph(self) -> gtsam.NonlinearFactorGraph:
         """Every accepted factor (a copy-free view; do not modify)."""
