@@ -278,6 +278,20 @@ def test_batch_lm_uses_the_same_factors():
     assert n_scaled == 60  # every wheel factor has the scale key
 
 
+def test_batch_lm_is_gtsams_optimize():
+    """The batch mode runs LM's loop itself (to hold the values pybind11 would copy): the
+    same optimum as GTSAM's own optimize() with the same parameters."""
+    be, _ = run_mission(Isam2Config(batch=True), n=40)
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(100)
+    params.setRelativeErrorTol(1e-10)
+    params.setAbsoluteErrorTol(1e-12)
+    ref = gtsam.LevenbergMarquardtOptimizer(be.graph, be._initial, params).optimize()
+    assert be.graph_error() == pytest.approx(be.graph.error(ref), rel=1e-12)
+    np.testing.assert_allclose(be.estimate().wTb[-1],
+                               ref.atPose3(gtsam.symbol("x", 40)).matrix(), atol=1e-9)
+
+
 def test_no_scale_state_without_wheel_odometry():
     rng = np.random.default_rng(1)
     be = Isam2Backend(Isam2Config())

@@ -32,6 +32,7 @@ way. Both are recorded in ``warnings`` with the keyframe and the factor; the run
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -517,15 +518,32 @@ class Isam2Backend:
         self._isam = self._new_isam()
         self._isam.update(self._graph, current)
 
+    def _levenberg_marquardt(self) -> gtsam.Values:
+        """Batch LM over every factor from the initial guesses, GTSAM's optimize() loop run
+        here: holding a Python reference to the optimizer's current values lets pybind11 pass
+        them to the custom factors by reference instead of copying them into every call (as
+        for iSAM2, ``_new_isam``); the trial values of each step are still copied. Same
+        iterates as optimize(), ~2x faster (benchmarks/backend/README.md, 3a)."""
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(100)
+        params.setRelativeErrorTol(1e-10)
+        params.setAbsoluteErrorTol(1e-12)
+        optimizer = gtsam.LevenbergMarquardtOptimizer(self._graph, self._initial, params)
+        while True:
+            current = optimizer.values()  # noqa: F841 -- the reference pybind11 finds
+            before = optimizer.error()
+            optimizer.iterate()
+            after = optimizer.error()
+            if (optimizer.iterations() >= params.getMaxIterations() or not math.isfinite(after)
+                    or gtsam.checkConvergence(params.getRelativeErrorTol(),
+                                              params.getAbsoluteErrorTol(),
+                                              params.getErrorTol(), before, after)):
+                return optimizer.values()
+
     def _values(self) -> gtsam.Values:
         if self._result is None:
             if self.config.batch:
-                params = gtsam.LevenbergMarquardtParams()
-                params.setMaxIterations(100)
-                params.setRelativeErrorTol(1e-10)
-                params.setAbsoluteErrorTol(1e-12)
-                self._result = gtsam.LevenbergMarquardtOptimizer(
-                    self._graph, self._initial, params).optimize()
+                self._result = self._levenberg_marquardt()
             else:
                 self._result = self._isam.calculateEstimate()
         return self._result
