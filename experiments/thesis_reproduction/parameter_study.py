@@ -582,19 +582,16 @@ def curves(result: StudyResult, domain: str, error: str) -> list[StudyCurve]:
 
 def figures(results: dict[str, StudyResult | None]) -> None:
     out = HERE / "figures"
-    median, flood, cutoff = results.get("median"), results.get("flood"), results.get("cutoff")
-    if median is not None:
-        plot_parameter_study(
-            [("Cartesian (translation)", curves(median, "cartesian", "t_err_mm"),
-              "translation error [mm]"),
-             ("polar (rotation)", curves(median, "polar", "r_err_deg"), "yaw error [deg]")],
-            "median size S_med [px]", out / "param_median.png")
-    if flood is not None:
-        plot_parameter_study(
-            [("Cartesian (translation)", curves(flood, "cartesian", "t_err_mm"),
-              "translation error [mm]"),
-             ("polar (rotation)", curves(flood, "polar", "r_err_deg"), "yaw error [deg]")],
-            "flood tolerance T_flood", out / "param_flood.png")
+    flood, cutoff = results.get("flood"), results.get("cutoff")
+    for name, xlabel in (("median", "median size S_med [px]"),
+                         ("flood", "flood tolerance T_flood")):
+        study = results.get(name)
+        if study is not None:
+            plot_parameter_study(
+                [("Cartesian (translation)", curves(study, "cartesian", "t_err_mm"),
+                  "translation error [mm]"),
+                 ("polar (rotation)", curves(study, "polar", "r_err_deg"), "yaw error [deg]")],
+                xlabel, out / f"param_{name}.png")
     if cutoff is not None:
         base = None if flood is None else index_of(flood, "cartesian",
                                                    TABLE_67.cartesian.flood_tolerance)
