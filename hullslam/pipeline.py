@@ -19,7 +19,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from hullslam import HullSlamError
-from hullslam.backend import BACKENDS, Isam2Backend, check_supported, make_backend
+from hullslam.backend import BACKENDS, BackendContext, check_supported, make_backend
 from hullslam.config.backend import (
     BackendConfig,
     DeadReckoningConfig,
@@ -547,7 +547,7 @@ def _run_backend(member: _Member, shared: _Shared, sources: tuple[str, ...], run
 
     # Back-end, in time order, each update timed.
     t0 = time.perf_counter()
-    backend = make_backend(bcfg, hull=hull)
+    backend = make_backend(bcfg, BackendContext(hull=hull))
     update_ms = np.empty(len(kt))
     label = "back-end" if member.label == bcfg.name else f"back-end {member.label}"
     for k in progress(range(len(kt)), len(kt), label):
@@ -570,11 +570,7 @@ def _run_backend(member: _Member, shared: _Shared, sources: tuple[str, ...], run
                                  len(warnings), hull, member.config.evaluation)
     if "sonar" in sources:
         metrics["sonar_accepted_pct"] = Metric(float(100.0 * np.mean(sonar.accepted)), "%")
-    if isinstance(backend, Isam2Backend) and backend.depth_bias_m is not None:
-        metrics["depth_offset_est_m"] = Metric(backend.depth_bias_m, "m")
-    if isinstance(backend, Isam2Backend) and len(scale := backend.wheel_scale()[1]):
-        metrics["wheel_scale_est_final_pct"] = Metric(100.0 * float(scale[-1]), "%")
-        metrics["wheel_scale_est_mean_pct"] = Metric(100.0 * float(np.mean(scale)), "%")
+    metrics |= backend.diagnostics().metrics
     metrics["peak_memory_mb"] = Metric(peak_memory_mb(), "MB")
 
     run.path("config.yaml").write_text(dump_yaml(saved))

@@ -5,13 +5,21 @@ import pytest
 from pydantic import TypeAdapter, ValidationError
 
 from hullslam import HullSlamError
-from hullslam.backend import BACKENDS, check_supported, make_backend
+from hullslam.backend import (
+    BACKENDS,
+    BackendContext,
+    Diagnostics,
+    SourceUse,
+    check_supported,
+    make_backend,
+)
 from hullslam.config.backend import BackendConfig
 from hullslam.config.base import load_config
 from hullslam.config.schema import ScenarioConfig
 from hullslam.constraints import Keyframe, Odometry, PosePrior
 from hullslam.geometry.se3 import from_quat, inverse
 from hullslam.sim.scenario import simulate_mission
+from hullslam.types import Metric
 
 SOURCES = ("wheels", "sonar", "dead_reckoning")
 COV = np.diag([1e-4] * 3 + [1e-4] * 3)
@@ -28,13 +36,19 @@ def truth():
     return ship.t[idx], from_quat(ship.position[idx], ship.quat[idx])
 
 
+# How close a noise-free run must come to the truth, per back-end (m and rad alike): exact for
+# the optimisers and the chains; a sampling back-end lists its tolerance here.
+TOLERANCE = {}
+
+
 def backend_config(name):
-    return TypeAdapter(BackendConfig).validate_python({"name": name})
+    return BACKENDS[name].Config()
 
 
-def run_exact(name, truth):
+def run_exact(name, truth, seed=0):
     t, wTb = truth
-    backend = make_backend(backend_config(name))
+    backend = make_backend(backend_config(name),
+                           BackendContext(rng=np.random.default_rng(seed)))
     for k in range(len(t)):
         cs = [PosePrior(0, wTb[0], COV)] if k == 0 else [
             Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k], COV, s) for s in SOURCES]
@@ -58,8 +72,29 @@ def test_noise_free_run_is_exact_with_one_pose_per_increasing_key(name, truth):
     assert est.keys.tolist() == list(range(len(t)))
     assert est.wTb.shape == (len(t), 4, 4)
     np.testing.assert_allclose(est.t_s, t)
-    np.testing.assert_allclose(est.wTb, wTb, atol=1e-6)
+    np.testing.assert_allclose(est.wTb, wTb, atol=TOLERANCE.get(name, 1e-6))
     assert backend.warnings == []
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_same_seed_same_bits_and_diagnostics_per_keyframe(name, truth):
+    a, b = run_exact(name, truth, seed=3), run_exact(name, truth, seed=3)
+    assert np.array_equal(a.estimate().wTb, b.estimate().wTb)
+    d = a.diagnostics()
+    assert isinstance(d, Diagnostics)
+    for series in d.per_keyframe.values():
+        assert series.shape == (len(truth[0]),)
+    for m in d.metrics.values():
+        assert isinstance(m, Metric)
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_source_use_and_supports_are_declared(name):
+    cls = BACKENDS[name]
+    use = cls.source_use(cls.Config())
+    assert isinstance(use, SourceUse)
+    assert PosePrior in cls.supports and Odometry in cls.supports
+    assert cls.Config().name == name
 
 
 @pytest.mark.parametrize("name", BACKENDS)
@@ -69,7 +104,7 @@ def test_marginals_are_symmetric_positive_definite_and_grow(name, truth):
     for k in (0, last // 2, last):
         cov = backend.marginal_covariance(k)
         assert cov.shape == (6, 6)
-        np.testing.assert_allclose(cov, cov.T, atol=1e-12)
+        np.testing.assert_allclose(cov, cov.T, atol=1e-12 * max(1.0, np.abs(cov).max()))
         assert np.linalg.eigvalsh(cov).min() > 0
     # Chaining odometry without loop closures: the end is less certain than the start.
     assert np.trace(backend.marginal_covariance(last)) > np.trace(backend.marginal_covariance(0))
@@ -85,7 +120,7 @@ def test_keys_must_increase(name, truth):
 @pytest.mark.parametrize("name", BACKENDS)
 def test_nan_input_is_reported_and_the_run_goes_on(name, truth):
     t, wTb = truth
-    backend = make_backend(backend_config(name))
+    backend = make_backend(backend_config(name), BackendContext(rng=np.random.default_rng(0)))
     bad = np.full((4, 4), np.nan)
     for k in range(6):
         if k == 0:
@@ -101,7 +136,8 @@ def test_nan_input_is_reported_and_the_run_goes_on(name, truth):
     assert any(w.key == 3 and "Odometry" in w.factor and "non-finite" in w.message
                for w in backend.warnings)
     assert any(w.key == 3 and w.factor == "keyframe" for w in backend.warnings)
-    np.testing.assert_allclose(est.wTb[:3], wTb[:3], atol=1e-6)  # what came before is kept
+    np.testing.assert_allclose(est.wTb[:3], wTb[:3],
+                               atol=TOLERANCE.get(name, 1e-6))  # what came before is kept
 
 
 def test_check_supported_names_what_would_be_dropped():

@@ -8,7 +8,7 @@ import gtsam
 import numpy as np
 from test_backend_factors import EPS, numerical  # central differences on Pose3's retraction
 
-from hullslam.backend import factors
+from hullslam.backend import BackendContext, factors
 from hullslam.backend.imu import preintegrate_rotation
 from hullslam.backend.isam2 import G, Isam2Backend
 from hullslam.config.backend import Isam2Config
@@ -110,7 +110,7 @@ def simulated(g_min_m: float, g_max_m: float, bias_deg_h: np.ndarray, lane_m: fl
 def fuse(config: Isam2Config, mission) -> tuple[Isam2Backend, np.ndarray]:
     """Run the back-end over a ``simulated`` mission: it and the heading error (K,) in deg."""
     t, wTb, _, per_key, hull = mission
-    be = Isam2Backend(config, hull=hull)
+    be = Isam2Backend(config, BackendContext(hull=hull))
     for k, cs in enumerate(per_key):
         be.add(Keyframe(k, float(t[k])), cs)
     est = be.estimate().wTb
@@ -181,7 +181,7 @@ def test_a_rolled_back_keyframe_leaves_no_bias_state():
     state must not stay behind, and the next keyframe's state walks from the one before."""
     t, wTb, _, per_key, hull = simulated(3.0, 5.0, np.zeros(3), lane_m=6.0)
     walk = {"estimate": True, "random_walk_deg_h_per_sqrt_s": 4.1, "residual_deg_h": 0.0}
-    be = Isam2Backend(Isam2Config(imu={"gyro_bias_state": walk}), hull=hull)
+    be = Isam2Backend(Isam2Config(imu={"gyro_bias_state": walk}), BackendContext(hull=hull))
     for k in range(8):
         if k == 5:
             be._isam = FailingUpdate(be._isam)

@@ -4,7 +4,7 @@ import gtsam
 import numpy as np
 import pytest
 
-from hullslam.backend import make_backend
+from hullslam.backend import BackendContext, make_backend
 from hullslam.config.backend import Isam2Config, RobustConfig
 from hullslam.config.base import load_config
 from hullslam.config.schema import ScenarioConfig
@@ -90,7 +90,7 @@ def test_gravity_makes_heading_observable_on_the_side_only(where, g_m, recovers)
     imu = imu_segments(mission.imu, t)
     wrong = wTb[0] @ gtsam.Pose3(gtsam.Rot3.Rz(np.deg2rad(5.0)), np.zeros(3)).matrix()
     prior_cov = np.diag([np.deg2rad(10.0) ** 2] * 3 + [1e-4] * 3)
-    be = make_backend(Isam2Config(), hull=mission.hull)
+    be = make_backend(Isam2Config(), BackendContext(hull=mission.hull))
     est = run(be, t, lambda k: ([PosePrior(0, wrong, prior_cov)] if k == 0 else
                                 [odo[k - 1], imu[k - 1]]) + [HullSurfacePrior(k, 0.005, 0.01)])
     err = inverse(wTb[-1]) @ est.wTb[-1]
@@ -116,7 +116,7 @@ def test_depth_and_hull_priors_pull_a_biased_start_onto_the_hull():
     def depth(k):
         return -(wTb[k] @ np.append(lever, 1.0))[2]
 
-    be = make_backend(Isam2Config(), hull=mission.hull)
+    be = make_backend(Isam2Config(), BackendContext(hull=mission.hull))
     est = run(be, t, lambda k: ([PosePrior(0, off, loose)] if k == 0 else [sonar[k - 1]])
               + [DepthPrior(k, depth(k), 0.01, lever), HullSurfacePrior(k, 0.005, 0.01)])
     np.testing.assert_allclose(est.wTb[:, :3, 3], wTb[:, :3, 3], atol=0.03)
@@ -135,7 +135,7 @@ def test_custom_factors_see_the_linearisation_point_not_copies(monkeypatch):
     cfg, mission, t, wTb = mission_keyframes("configs/scenarios/quickstart.yaml",
                                              ["mission.length_m=1"], every=10)
     sonar = noisy_sonar(wTb, np.array([1e-3] * 3 + [2e-3] * 3), np.random.default_rng(1))
-    be = make_backend(Isam2Config(), hull=mission.hull)
+    be = make_backend(Isam2Config(), BackendContext(hull=mission.hull))
     run(be, t, lambda k: ([PosePrior(0, wTb[0], np.diag([1e-4] * 6))] if k == 0 else
                           [sonar[k - 1]]) + [HullSurfacePrior(k, 0.005, 0.01)])
     assert len(seen) > len(t) and len({id(v) for v in seen}) == 1
@@ -149,7 +149,7 @@ def test_batch_lm_and_incremental_agree():
     sonar = noisy_sonar(wTb, np.array([0.002] * 3 + [0.005] * 3), np.random.default_rng(2))
     ests = {}
     for batch in (False, True):
-        be = make_backend(Isam2Config(batch=batch), hull=mission.hull)
+        be = make_backend(Isam2Config(batch=batch), BackendContext(hull=mission.hull))
         ests[batch] = run(be, t, lambda k: ([PosePrior(0, wTb[0], TIGHT)] if k == 0 else
                                             [odo[k - 1], imu[k - 1], sonar[k - 1]])
                           + [HullSurfacePrior(k, 0.005, 0.01)])
@@ -177,7 +177,7 @@ def test_landmarks_and_loop_closures():
 
     bogus = gtsam.Pose3(gtsam.Rot3(), np.array([1.0, 0.5, 0.0])).matrix()
     last = len(t) - 1
-    be = make_backend(Isam2Config(), hull=mission.hull, bTs=bTs)
+    be = make_backend(Isam2Config(), BackendContext(hull=mission.hull, bTs=bTs))
     est = run(be, t, lambda k: ([PosePrior(0, wTb[0], TIGHT)] if k == 0 else [sonar[k - 1]])
               + [observe(k), HullSurfacePrior(k, 0.005, 0.01)]
               + ([LoopClosure(0, last, bogus, np.diag([0.005 ** 2] * 3 + [0.01 ** 2] * 3), 0.9)]
@@ -202,7 +202,7 @@ def test_g2o_export_and_a_keyframe_without_pose_constraints(tmp_path):
     _, mission, t, wTb = mission_keyframes("configs/scenarios/quickstart.yaml",
                                            ["mission.length_m=1"], every=10)
     cov = np.diag([1e-6] * 3 + [1e-4] * 3)
-    be = make_backend(Isam2Config(), hull=mission.hull)
+    be = make_backend(Isam2Config(), BackendContext(hull=mission.hull))
     est = run(be, t, lambda k: ([PosePrior(0, wTb[0], TIGHT)] if k == 0 else
                                 [HullSurfacePrior(k, 0.01, 0.01)] if k == 2 else
                                 [Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k], cov, "sonar")]))

@@ -21,7 +21,7 @@ import time
 import gtsam
 import numpy as np
 
-from hullslam.backend import gtsam_datasets, make_backend
+from hullslam.backend import BackendContext, gtsam_datasets, make_backend
 from hullslam.config.backend import Isam2Config, RobustConfig
 from hullslam.config.base import load_config
 from hullslam.config.schema import ScenarioConfig
@@ -91,7 +91,7 @@ def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool, extra_updates: int)
             rel = inverse(wTb[k - 1]) @ wTb[k] @ gtsam.Pose3.Expmap(rng.normal(0, sig)).matrix()
             cs = [odo[k - 1], imu[k - 1], Odometry(k - 1, k, rel, np.diag(sig ** 2), "sonar")]
         per_key.append(cs + [HullSurfacePrior(k, 0.005, 0.01)])
-    be = make_backend(cfg, hull=mission.hull)
+    be = make_backend(cfg, BackendContext(hull=mission.hull))
     wall, cpu = feed(be, per_key, t, every=500)
     est = be.estimate().wTb
     err, _ = pose_diff(est, wTb)
@@ -119,7 +119,7 @@ def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool, extra_updates: int)
         print(f"  add() {name:12s} wall: {stats(wall[sel])}; CPU: {stats(cpu[sel])}")
     if not lm:
         return
-    lm = make_backend(cfg.model_copy(update={"batch": True}), hull=mission.hull)
+    lm = make_backend(cfg.model_copy(update={"batch": True}), BackendContext(hull=mission.hull))
     feed(lm, per_key, t)
     w0 = time.perf_counter()
     ref = lm.estimate().wTb

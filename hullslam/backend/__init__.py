@@ -2,45 +2,69 @@
 
 Entry point for the pipeline::
 
-    backend = make_backend(config.backend, hull=hull, bTs=bTs)
+    backend = make_backend(config.backend, context)   # BackendContext: hull, bTs, map, rng
     check_supported(type(backend), produced_constraint_types)   # at start-up
     for keyframe, constraints in stream:      # time order, keys 0, 1, 2, ...
         backend.add(keyframe, constraints)    # constraints that END at this keyframe:
                                               # priors on k, odometry/IMU k-1 -> k, loops j -> k
+        backend.marginal_covariance(k)        # for stages that gate on the uncertainty
+        backend.extend(more)                  # what such a stage found among added keyframes
     estimate = backend.estimate()             # any time; backend.warnings says what was skipped
 
-Constraints come from the front-ends (numpy only): ``frontend.wheel_odometry.wheel_odometry``
-("wheels"), ``dead_reckoning_odometry`` ("dead_reckoning"), ``frontend.imu.imu_segments``, the
-sonar odometry ("sonar"), DepthPrior / HullSurfacePrior per keyframe. Keyframe times come from
-``frontend.wheel_odometry.select_keyframes`` with the back-end config's ``keyframes`` policy.
+Registered back-ends: the built-ins below and every entry point of the group
+``hullslam.backends`` (``name = "package.module:BackendClass"``), so another package adds a
+back-end without editing this one. A back-end class follows ``base.Backend``: its ``Config``
+model (a pydantic model with ``name: Literal["its name"]``) joins the experiment schema.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from importlib.metadata import entry_points
 
-from hullslam.backend.base import Backend, BackendWarning, Estimate, check_supported
+from hullslam import HullSlamError
+from hullslam.backend.base import (
+    Backend,
+    BackendContext,
+    BackendWarning,
+    Diagnostics,
+    Estimate,
+    SourceUse,
+    check_supported,
+)
 from hullslam.backend.baselines import DeadReckoning, OdometryOnly
 from hullslam.backend.isam2 import Isam2Backend
-from hullslam.config.backend import BackendConfig, Isam2Config
-from hullslam.hull.surface import Hull
+from hullslam.config.backend import Isam2Config
 
-# Short names (``backend: {name: ...}``) -> implementations; each has from_config(config,
-# hull=, bTs=) and its config model in hullslam.config.backend.
-BACKENDS: dict[str, type[Backend]] = {
-    "isam2": Isam2Backend,
-    "dead_reckoning": DeadReckoning,
-    "odometry_only": OdometryOnly,
-}
+ENTRY_POINT_GROUP = "hullslam.backends"
 
 
-def make_backend(config: BackendConfig | None = None, hull: Hull | None = None,
-                 bTs: np.ndarray | None = None) -> Backend:
-    """A back-end from its config (default: iSAM2). hull: the ship hull (HullSurfacePrior);
-    bTs: sonar pose in the body frame (4, 4) for landmark observations."""
+def _registry() -> dict[str, type[Backend]]:
+    """Short names (``backend: {name: ...}``) -> implementations: built-ins, then plug-ins."""
+    out: dict[str, type[Backend]] = {cls.name: cls for cls in (Isam2Backend, DeadReckoning,
+                                                              OdometryOnly)}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            cls = ep.load()
+        except Exception as exc:  # a broken plug-in names itself instead of breaking hullslam
+            raise HullSlamError(f"entry point {ENTRY_POINT_GROUP}:{ep.name} ({ep.value}) "
+                                f"failed to load: {exc}") from exc
+        if ep.name in out or getattr(cls, "name", None) != ep.name:
+            raise HullSlamError(f"entry point {ENTRY_POINT_GROUP}:{ep.name}: "
+                                + ("the name is taken" if ep.name in out else
+                                   f"its class is named '{getattr(cls, 'name', None)}'"))
+        out[ep.name] = cls
+    return out
+
+
+BACKENDS: dict[str, type[Backend]] = _registry()
+
+
+def make_backend(config=None, context: BackendContext | None = None) -> Backend:
+    """A back-end from its config (default: iSAM2) on the mission ``context`` (default: no
+    hull, sonar at the body origin, no map, seed 0)."""
     config = config or Isam2Config()
-    return BACKENDS[config.name].from_config(config, hull=hull, bTs=bTs)
+    return BACKENDS[config.name].create(config, context or BackendContext())
 
 
-__all__ = ["BACKENDS", "Backend", "BackendWarning", "Estimate", "check_supported",
-           "make_backend"]
+__all__ = ["BACKENDS", "Backend", "BackendContext", "BackendWarning", "Diagnostics",
+           "Estimate", "SourceUse", "check_supported", "make_backend"]

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
 from hullslam import HullSlamError
+from hullslam.config.schema import RobotConfig, SensorsConfig
 from hullslam.constraints import Constraint, Keyframe
+from hullslam.hull.objects import HullObject
+from hullslam.hull.surface import Hull
+from hullslam.types import Metric
 
 
 @dataclass(frozen=True)
@@ -41,18 +45,82 @@ class BackendWarning:
         return f"keyframe {self.key}, {self.factor}: {self.message}"
 
 
+@dataclass(frozen=True)
+class BackendContext:
+    """What a back-end knows of the mission besides its constraints, given at construction.
+
+    rng: the back-end's own random stream, derived from the experiment's seed (a sampling
+    back-end draws only from it: same seed, same bits). hull: the ship hull when known (the
+    world frame is then the ship frame; else the plate frame). bTs: the sonar in the body frame
+    (4, 4). objects: the a-priori object map (objects.yaml) in the hull chart. robot, sensors:
+    the recording's calibration and sensor specifications (robot.yaml), the one source of the
+    estimator's noise defaults.
+    """
+
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    hull: Hull | None = None
+    bTs: np.ndarray = field(default_factory=lambda: np.eye(4))
+    objects: tuple[HullObject, ...] = ()
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """What a back-end reports about itself beyond its estimate.
+
+    metrics: scalars for metrics.json (an estimated sensor offset, a particle filter's mean
+    effective sample size, ...). per_keyframe: series of one value per added keyframe, in key
+    order, written to diagnostics.csv (relinearised variables, effective sample size, ...).
+    """
+
+    metrics: dict[str, Metric] = field(default_factory=dict)
+    per_keyframe: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SourceUse:
+    """Which front-ends a configured back-end takes.
+
+    only: the switchable sources it takes (None: every source whose constraint types it
+    supports). own: front-ends it needs whatever the switches say (the dead-reckoning baseline
+    builds its own odometry from the raw wheel and gyro streams).
+    """
+
+    only: frozenset[str] | None = None
+    own: frozenset[str] = frozenset()
+
+
 class Backend(Protocol):
     """Keyframes arrive in time order with their constraints; the estimate is there any time.
 
-    ``supports`` lists the constraint types the back-end uses; configuration checks that every
-    constraint a front-end produces is supported, so nothing is dropped silently.
+    ``supports`` lists the constraint types the back-end uses; start-up checks that every
+    constraint a configured front-end produces is supported, so nothing is dropped silently.
+    ``Config`` is its config model (a pydantic model whose ``name`` is a Literal of the
+    registry name).
     """
 
     name: ClassVar[str]
     supports: ClassVar[frozenset[type]]
+    Config: ClassVar[type]
+
+    @classmethod
+    def create(cls, config: Any, context: BackendContext) -> Backend:
+        """The back-end for ``config`` (an instance of ``Config``) on the mission ``context``."""
+        ...
+
+    @classmethod
+    def source_use(cls, config: Any) -> SourceUse:
+        """The front-ends this configuration takes."""
+        ...
 
     def add(self, keyframe: Keyframe, constraints: Sequence[Constraint]) -> None:
         """Add keyframe k with the constraints that end at it (priors on k, k-1 -> k, ...)."""
+        ...
+
+    def extend(self, constraints: Sequence[Constraint]) -> None:
+        """Add constraints among keyframes already added (a loop closure or a landmark
+        observation that a stage found after reading the estimate at keyframe k)."""
         ...
 
     def estimate(self) -> Estimate:
@@ -60,7 +128,12 @@ class Backend(Protocol):
         ...
 
     def marginal_covariance(self, key: int) -> np.ndarray:
-        """Marginal covariance (6, 6) of keyframe ``key``'s pose, rotation first."""
+        """Marginal covariance (6, 6) of keyframe ``key``'s pose, rotation first, in the
+        body frame (GTSAM's Pose3 convention: wTb Exp(xi))."""
+        ...
+
+    def diagnostics(self) -> Diagnostics:
+        """What the back-end reports for metrics.json and diagnostics.csv."""
         ...
 
     @property

@@ -2,36 +2,36 @@
 
 Neither optimises: each keyframe is the previous one composed with its odometry, and the
 covariance is propagated in the body frame, cov_k = Ad(D^-1) cov_k-1 Ad(D^-1)^T + cov_D with
-D = b1Tb2 (GTSAM's Pose3 convention: wTb Exp(xi), rotation first). Other constraints are
-counted in ``ignored`` (by type and source): these are baselines, they use one source by design.
+D = b1Tb2 (GTSAM's Pose3 convention: wTb Exp(xi), rotation first). They support the start
+prior and odometry only, and take one odometry source by design (``source_use``); the pipeline
+gives them nothing else.
 """
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Sequence
 from typing import ClassVar
 
 import numpy as np
 
 from hullslam import HullSlamError
-from hullslam.backend.base import BackendWarning, Estimate, describe, invalid_reason
-from hullslam.config.backend import DeadReckoningConfig, OdometryOnlyConfig
-from hullslam.constraints import (
-    Constraint,
-    DepthPrior,
-    HullSurfacePrior,
-    ImuSegment,
-    Keyframe,
-    LandmarkObservation,
-    LoopClosure,
-    Odometry,
-    PosePrior,
+from hullslam.backend.base import (
+    BackendContext,
+    BackendWarning,
+    Diagnostics,
+    Estimate,
+    SourceUse,
+    describe,
+    invalid_reason,
 )
+from hullslam.config.backend import DeadReckoningConfig, OdometryOnlyConfig
+from hullslam.constraints import Constraint, Keyframe, Odometry, PosePrior
 from hullslam.geometry.se3 import inverse
-from hullslam.hull.surface import Hull
 
 FALLBACK_SIGMAS = np.array([0.5, 0.5, 0.5, 5.0, 5.0, 5.0])  # rad, m: a keyframe not chained
+# The front-end of the current system (thesis eq. 7-1: min of the wheel speeds, gyro heading),
+# which the dead-reckoning baseline needs whatever the source switches say.
+OWN_SOURCE = "dead_reckoning"
 
 
 def adjoint(T: np.ndarray) -> np.ndarray:
@@ -49,10 +49,8 @@ class OdometryOnly:
     """Chain the Odometry constraints of one source from the first pose prior."""
 
     name: ClassVar[str] = "odometry_only"
-    # Everything is accepted so configurations validate; only the chosen source is used.
-    supports: ClassVar[frozenset[type]] = frozenset({
-        PosePrior, Odometry, DepthPrior, HullSurfacePrior, ImuSegment, LandmarkObservation,
-        LoopClosure})
+    supports: ClassVar[frozenset[type]] = frozenset({PosePrior, Odometry})
+    Config: ClassVar[type] = OdometryOnlyConfig
 
     def __init__(self, config: OdometryOnlyConfig | None = None) -> None:
         self.source = (config or OdometryOnlyConfig()).source
@@ -61,12 +59,16 @@ class OdometryOnly:
         self._poses: dict[int, np.ndarray] = {}
         self._covs: dict[int, np.ndarray] = {}
         self._warnings: list[BackendWarning] = []
-        self.ignored: Counter[str] = Counter()
 
     @classmethod
-    def from_config(cls, config: OdometryOnlyConfig, hull: Hull | None = None,
-                    bTs: np.ndarray | None = None) -> OdometryOnly:
+    def create(cls, config: OdometryOnlyConfig, context: BackendContext) -> OdometryOnly:
         return cls(config)
+
+    @classmethod
+    def source_use(cls, config: OdometryOnlyConfig) -> SourceUse:
+        if config.source == OWN_SOURCE:
+            return SourceUse(only=frozenset(), own=frozenset({OWN_SOURCE}))
+        return SourceUse(only=frozenset({config.source}))
 
     @property
     def warnings(self) -> list[BackendWarning]:
@@ -90,9 +92,8 @@ class OdometryOnly:
                 A = adjoint(inverse(D))
                 pose = self._poses[c.key1] @ D
                 cov = A @ self._covs[c.key1] @ A.T + np.asarray(c.cov, dtype=float)
-            else:
-                src = getattr(c, "source", None)
-                self.ignored[type(c).__name__ + (f"[{src}]" if src else "")] += 1
+            elif not isinstance(c, Odometry | PosePrior):
+                raise HullSlamError(f"backend: '{self.name}' does not use {describe(c)}")
         if pose is None:
             self._warnings.append(BackendWarning(
                 k, "keyframe", f"no '{self.source}' odometry from a known keyframe nor a pose "
@@ -104,9 +105,18 @@ class OdometryOnly:
         self._t.append(keyframe.t_s)
         self._poses[k], self._covs[k] = pose, 0.5 * (cov + cov.T)
 
+    def extend(self, constraints: Sequence[Constraint]) -> None:
+        if constraints:
+            raise HullSlamError(f"backend: '{self.name}' chains odometry as it arrives; it "
+                                f"takes no constraints on keyframes already added "
+                                f"({describe(constraints[0])})")
+
     def estimate(self) -> Estimate:
         wTb = np.array([self._poses[k] for k in self._keys]).reshape(-1, 4, 4)
         return Estimate(np.array(self._keys, dtype=int), np.array(self._t), wTb)
+
+    def diagnostics(self) -> Diagnostics:
+        return Diagnostics()
 
     def marginal_covariance(self, key: int) -> np.ndarray:
         if key not in self._covs:
@@ -120,11 +130,15 @@ class DeadReckoning(OdometryOnly):
     """
 
     name: ClassVar[str] = "dead_reckoning"
+    Config: ClassVar[type] = DeadReckoningConfig
 
     def __init__(self, config: DeadReckoningConfig | None = None) -> None:
-        super().__init__(OdometryOnlyConfig(source="dead_reckoning"))
+        super().__init__(OdometryOnlyConfig(source=OWN_SOURCE))
 
     @classmethod
-    def from_config(cls, config: DeadReckoningConfig, hull: Hull | None = None,
-                    bTs: np.ndarray | None = None) -> DeadReckoning:
+    def create(cls, config: DeadReckoningConfig, context: BackendContext) -> DeadReckoning:
         return cls(config)
+
+    @classmethod
+    def source_use(cls, config: DeadReckoningConfig) -> SourceUse:
+        return SourceUse(only=frozenset(), own=frozenset({OWN_SOURCE}))

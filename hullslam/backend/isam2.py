@@ -43,9 +43,18 @@ import numpy as np
 
 from hullslam import HullSlamError
 from hullslam.backend import factors
-from hullslam.backend.base import BackendWarning, Estimate, describe, invalid_reason
+from hullslam.backend.base import (
+    BackendContext,
+    BackendWarning,
+    Diagnostics,
+    Estimate,
+    SourceUse,
+    describe,
+    invalid_reason,
+)
 from hullslam.backend.imu import preintegrate_rotation
 from hullslam.config.backend import Isam2Config, RobustConfig
+from hullslam.config.schema import SensorsConfig
 from hullslam.constraints import (
     Constraint,
     DepthPrior,
@@ -57,7 +66,7 @@ from hullslam.constraints import (
     Odometry,
     PosePrior,
 )
-from hullslam.hull.surface import Hull
+from hullslam.types import Metric
 
 # Initial guess for a new pose: compose with the odometry of the first source found here.
 SOURCE_PREFERENCE = ("sonar", "wheels", "dead_reckoning")
@@ -118,6 +127,23 @@ def isam2_params(cfg: Isam2Config) -> gtsam.ISAM2Params:
     return params
 
 
+def resolved_config(config: Isam2Config, sensors: SensorsConfig) -> Isam2Config:
+    """``config`` with the noise it leaves null taken from the sensor specification: the
+    gyro's white noise and bias stability, the depth sensor's offset bound (3 sigma)."""
+    imu, depth = config.imu, config.depth_bias
+    spec_imu, spec_depth = sensors.imu, sensors.depth
+    return config.model_copy(update={
+        "imu": imu.model_copy(update={
+            "gyro_noise_deg_s_rthz": (spec_imu.gyro_noise_deg_s_rthz
+                                      if imu.gyro_noise_deg_s_rthz is None
+                                      else imu.gyro_noise_deg_s_rthz),
+            "gyro_bias_deg_h": (spec_imu.gyro_bias_stability_deg_h
+                                if imu.gyro_bias_deg_h is None else imu.gyro_bias_deg_h)}),
+        "depth_bias": depth.model_copy(update={
+            "sigma_m": (spec_depth.total_error_fs_pct / 100.0 * spec_depth.full_scale_m / 3.0
+                        if depth.sigma_m is None else depth.sigma_m)})})
+
+
 def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
     return gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))
 
@@ -129,13 +155,16 @@ class Isam2Backend:
     supports: ClassVar[frozenset[type]] = frozenset({
         PosePrior, Odometry, DepthPrior, HullSurfacePrior, ImuSegment, LandmarkObservation,
         LoopClosure})
+    Config: ClassVar[type] = Isam2Config
 
-    def __init__(self, config: Isam2Config | None = None, hull: Hull | None = None,
-                 bTs: np.ndarray | None = None) -> None:
-        """hull: needed for HullSurfacePrior; bTs: sonar in body (4, 4) for landmarks."""
-        self.config = config or Isam2Config()
-        self.hull = hull
-        self.bTs = np.eye(4) if bTs is None else np.asarray(bTs, dtype=float)
+    def __init__(self, config: Isam2Config | None = None,
+                 context: BackendContext | None = None) -> None:
+        """context: the hull (needed for HullSurfacePrior), the sonar in the body (landmarks),
+        the sensor specifications (the IMU noise the config leaves null)."""
+        context = context or BackendContext()
+        self.config = resolved_config(config or Isam2Config(), context.sensors)
+        self.hull = context.hull
+        self.bTs = np.asarray(context.bTs, dtype=float)
         self._keyframes: list[Keyframe] = []
         self._keys: set[int] = set()  # keys of self._keyframes
         self._warnings: list[BackendWarning] = []
@@ -158,9 +187,12 @@ class Isam2Backend:
         self.update_work: list[tuple[int, int]] = []
 
     @classmethod
-    def from_config(cls, config: Isam2Config, hull: Hull | None = None,
-                    bTs: np.ndarray | None = None) -> Isam2Backend:
-        return cls(config, hull=hull, bTs=bTs)
+    def create(cls, config: Isam2Config, context: BackendContext) -> Isam2Backend:
+        return cls(config, context)
+
+    @classmethod
+    def source_use(cls, config: Isam2Config) -> SourceUse:
+        return SourceUse()  # every source whose constraints it supports
 
     # --- Backend protocol --------------------------------------------------------------------
     @property
@@ -189,23 +221,15 @@ class Isam2Backend:
                 new.add(gtsam.PriorFactorPose3(X(c.key), gtsam.Pose3(c.wTb), gaussian(c.cov)))
                 placed = placed or c.key == k
             elif isinstance(c, Odometry | LoopClosure):
-                cfg = (self.config.loop_closure_robust if isinstance(c, LoopClosure) else
-                       self.config.robust if c.source in self.config.robust_sources else None)
-                scale = self._wheel_scale_key(c, keyframe, new, values)
-                cov = c.cov if scale is None else self._wheel_white_cov(c)
-                noise = gaussian(cov) if cfg is None else robust(gaussian(cov), cfg)
-                new.add(gtsam.BetweenFactorPose3(X(c.key1), X(c.key2), gtsam.Pose3(c.b1Tb2),
-                                                 noise) if scale is None else
-                        factors.scaled_between_factor(X(c.key1), X(c.key2), scale, c.b1Tb2,
-                                                      noise))
+                new.add(self._between(c, keyframe, new, values))
                 placed = placed or (c.key2 == k and c.key1 != k)
             elif isinstance(c, DepthPrior):
                 new.add(factors.depth_factor(X(c.key), c.depth_m, c.sigma_m, c.lever_b,
                                              self._depth_bias_key(new, values)))
             elif isinstance(c, HullSurfacePrior):
                 if self.hull is None:
-                    raise HullSlamError("backend: HullSurfacePrior needs the hull model; "
-                                        "pass hull= to make_backend")
+                    raise HullSlamError("backend: HullSurfacePrior needs the hull model "
+                                        "(BackendContext.hull)")
                 new.add(factors.hull_surface_factor(X(c.key), self.hull, c.sigma_height_m,
                                                     c.sigma_tilt_rad, self._hull_region))
             elif isinstance(c, ImuSegment):
@@ -243,6 +267,40 @@ class Isam2Backend:
         if self._marginals is None:
             self._marginals = gtsam.Marginals(self._graph, self._values())
         return np.asarray(self._marginals.marginalCovariance(X(key)))
+
+    def extend(self, constraints: Sequence[Constraint]) -> None:
+        if not self._keyframes:
+            raise HullSlamError("backend: extend() before the first keyframe")
+        k = self._keyframes[-1].key
+        new = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        for c in constraints:
+            problem = invalid_reason(c) or self._dangling(c, None)
+            if problem:
+                self._warn(k, describe(c), f"{problem}; constraint skipped")
+            elif isinstance(c, LoopClosure | Odometry):
+                new.add(self._between(c, None, new, values))
+            elif isinstance(c, LandmarkObservation):
+                self._add_landmark(new, values, c, self._pose_of(c.key))
+            else:
+                self._warn(k, describe(c), "only relative constraints and landmark "
+                           "observations can be added to existing keyframes; skipped")
+        if new.size():
+            self._commit(k, new, values, None, [describe(c) for c in constraints])
+
+    def diagnostics(self) -> Diagnostics:
+        metrics: dict[str, Metric] = {}
+        if (bias := self.depth_bias_m) is not None:
+            metrics["depth_offset_est_m"] = Metric(bias, "m")
+        if len(scale := self.wheel_scale()[1]):
+            metrics["wheel_scale_est_final_pct"] = Metric(100.0 * float(scale[-1]), "%")
+            metrics["wheel_scale_est_mean_pct"] = Metric(100.0 * float(np.mean(scale)), "%")
+        per_keyframe = {}
+        if not self.config.batch:
+            work = np.array(self.update_work, dtype=float).reshape(-1, 2)
+            per_keyframe = {"variables_relinearized": work[:, 0],
+                            "variables_reeliminated": work[:, 1]}
+        return Diagnostics(metrics, per_keyframe)
 
     # --- extras --------------------------------------------------------------------------------
     @property
@@ -304,17 +362,34 @@ class Isam2Backend:
         self._theta = isam.getLinearizationPoint()
         return isam
 
+    def _between(self, c: Odometry | LoopClosure, keyframe: Keyframe | None,
+                 graph: gtsam.NonlinearFactorGraph, values: gtsam.Values
+                 ) -> gtsam.NonlinearFactor:
+        """The factor of a relative pose: robust for loop closures and ``robust_sources``,
+        the wheels' un-scaled by their scale state when it is estimated (only while their
+        keyframe is added: ``keyframe``)."""
+        cfg = (self.config.loop_closure_robust if isinstance(c, LoopClosure) else
+               self.config.robust if c.source in self.config.robust_sources else None)
+        scale = None if keyframe is None else self._wheel_scale_key(c, keyframe, graph, values)
+        cov = c.cov if scale is None else self._wheel_white_cov(c)
+        noise = gaussian(cov) if cfg is None else robust(gaussian(cov), cfg)
+        if scale is None:
+            return gtsam.BetweenFactorPose3(X(c.key1), X(c.key2), gtsam.Pose3(c.b1Tb2), noise)
+        return factors.scaled_between_factor(X(c.key1), X(c.key2), scale, c.b1Tb2, noise)
+
     def _warn(self, key: int, factor: str, message: str) -> None:
         self._warnings.append(BackendWarning(key, factor, message))
 
-    def _dangling(self, c: Constraint, k: int) -> str | None:
+    def _dangling(self, c: Constraint, k: int | None) -> str | None:
+        """Why ``c`` cannot join the graph while keyframe ``k`` is added (None: among the
+        keyframes already added), or None."""
         keys = [getattr(c, a) for a in ("key1", "key2", "key") if hasattr(c, a)]
         missing = [key for key in keys if key != k and key not in self._keys]
         if missing:
             return f"refers to unknown keyframe(s) {missing}"
         if isinstance(c, Odometry | LoopClosure | ImuSegment) and c.key1 == c.key2:
             return "relative constraint from a keyframe to itself"
-        if k not in keys:
+        if k is not None and k not in keys:
             return f"does not involve the keyframe being added ({k})"
         return None
 
@@ -477,33 +552,45 @@ class Isam2Backend:
                                                obs.range_m, noise))
 
     def _commit(self, k: int, new: gtsam.NonlinearFactorGraph, values: gtsam.Values,
-                guess: np.ndarray, names: list[str]) -> None:
-        """Update; on a failure roll back this keyframe's factors and keep it by a prior."""
+                guess: np.ndarray | None, names: list[str]) -> None:
+        """Update with keyframe k's factors (guess: its initial pose) or, with guess None,
+        with more factors among the added keyframes (``extend``, counted with keyframe k); on
+        a failure roll the new factors back and keep a new keyframe by a weak prior."""
         self._result, self._marginals = None, None
         start = time.perf_counter()
+        work = (0, 0)
         if self.config.batch:
             self._append(new, values)
-            self.update_times_s.append(time.perf_counter() - start)
-            return
-        try:
-            results = [self._isam.update(new, values)]
-            for _ in range(self.config.updates_per_keyframe - 1):
-                results.append(self._isam.update())
-            self._append(new, values)
-            self.update_work.append((sum(r.getVariablesRelinearized() for r in results),
-                                     sum(r.getVariablesReeliminated() for r in results)))
-        except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException et al.
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            self._warn(k, ", ".join(names) or "keyframe", f"update failed ({first}); its "
-                       "factors were dropped and it is kept by a weak prior")
-            self._rebuild()
-            fallback = gtsam.NonlinearFactorGraph()
-            fallback.add(self._fallback_prior(k, guess))
-            only_pose = gtsam.Values()
-            only_pose.insert(X(k), gtsam.Pose3(guess))
-            self._isam.update(fallback, only_pose)
-            self._append(fallback, only_pose)
-        self.update_times_s.append(time.perf_counter() - start)
+        else:
+            try:
+                results = [self._isam.update(new, values)]
+                for _ in range(self.config.updates_per_keyframe - 1):
+                    results.append(self._isam.update())
+                self._append(new, values)
+                work = (sum(r.getVariablesRelinearized() for r in results),
+                        sum(r.getVariablesReeliminated() for r in results))
+            except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException et al.
+                first = (str(exc).strip().splitlines()[0] if str(exc).strip() else
+                         type(exc).__name__)
+                self._warn(k, ", ".join(names) or "keyframe", f"update failed ({first}); its "
+                           "factors were dropped" + ("" if guess is None else
+                                                     " and it is kept by a weak prior"))
+                self._rebuild()
+                if guess is not None:
+                    fallback = gtsam.NonlinearFactorGraph()
+                    fallback.add(self._fallback_prior(k, guess))
+                    only_pose = gtsam.Values()
+                    only_pose.insert(X(k), gtsam.Pose3(guess))
+                    self._isam.update(fallback, only_pose)
+                    self._append(fallback, only_pose)
+        elapsed = time.perf_counter() - start
+        if guess is None:  # counted with the keyframe whose stages found them
+            self.update_times_s[-1] += elapsed
+            self.update_work[-1] = (self.update_work[-1][0] + work[0],
+                                    self.update_work[-1][1] + work[1])
+        else:
+            self.update_times_s.append(elapsed)
+            self.update_work.append(work)
 
     def _append(self, new: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> None:
         self._graph.push_back(new)

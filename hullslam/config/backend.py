@@ -87,14 +87,16 @@ class ImuFactorConfig(StrictModel):
     gyro_noise_deg_s_rthz: white gyro noise density used for the preintegrated covariance.
     gyro_bias_deg_h: uncompensated gyro bias, added as a random-walk-like term per second
     (without the bias state; ``gyro_bias_state`` replaces it by its ``residual_deg_h``).
+    Both null (the default): the recording's sensor specification (robot.yaml
+    ``sensors.imu.gyro_noise_deg_s_rthz`` and ``gyro_bias_stability_deg_h``).
     gravity_sigma_deg: 1-sigma of the accelerometer-mean gravity direction per keyframe (covers
     the robot's own accelerations, bias and misalignment).
     max_dynamic_mps2: segments whose mean specific force differs from g by more than this are
     not used for the gravity direction (the robot is not quasi-static).
     """
 
-    gyro_noise_deg_s_rthz: float = Field(0.03, ge=0, le=10)
-    gyro_bias_deg_h: float = Field(18.0, ge=0, le=3600)
+    gyro_noise_deg_s_rthz: float | None = Field(None, ge=0, le=10)
+    gyro_bias_deg_h: float | None = Field(None, ge=0, le=3600)
     gravity_sigma_deg: float = Field(0.5, gt=0, le=30)
     max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
     gravity: bool = True  # use the gravity-direction factor (attitude) at all
@@ -108,13 +110,15 @@ class DepthBiasConfig(StrictModel):
     well below its white noise: the simulator draws one per mission, and the atmosphere moves
     ~1 hPa (1 cm of water) per hour. One constant is therefore the model, not a random walk.
     With ``estimate`` the DepthPrior sigma should be the white noise alone (the offset is no
-    longer folded into it). prior_m, sigma_m: prior on the offset (m), e.g. the sensor's total
-    error / 3 (the simulated sensor: 0.08 m).
+    longer folded into it). prior_m, sigma_m: prior on the offset (m); sigma_m null (the
+    default): the sensor's total error / 3 from the recording's specification (robot.yaml
+    ``sensors.depth``: total_error_fs_pct of full_scale_m, a 3-sigma bound; the default sensor:
+    0.08 m).
     """
 
     estimate: bool = True
     prior_m: float = Field(0.0, ge=-100, le=100)
-    sigma_m: float = Field(0.08, gt=0, le=100)
+    sigma_m: float | None = Field(None, gt=0, le=100)
 
 
 class WheelScaleConfig(StrictModel):

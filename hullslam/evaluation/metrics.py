@@ -20,17 +20,10 @@ import numpy as np
 
 from hullslam import HullSlamError
 from hullslam.trajectory import Trajectory
+from hullslam.types import Metric
 
 ALIGNMENTS = ("se2", "se3")  # the optional rigid alignments of trajectory_errors
 STAMP_TOLERANCE_S = 1e-6
-
-
-@dataclass(frozen=True)
-class Metric:
-    """One number with its unit, as written to metrics.json."""
-
-    value: float | int | None
-    unit: str
 
 
 def path_length(position: np.ndarray) -> np.ndarray:
