@@ -38,7 +38,11 @@ def truth():
 
 # How close a noise-free run must come to the truth, per back-end (m and rad alike): exact for
 # the optimisers and the chains; a sampling back-end lists its tolerance here.
-TOLERANCE = {}
+# particle_filter: the test's odometry covariance (1 cm, 10 mrad per step and source) spreads
+# the cloud to sigma 6-7 cm and 2.1 deg by the last keyframe; the mean of 500 particles is then
+# off by ~3 mm (sigma / sqrt(N)); the worst of the 608 matrix entries reached 7.5 mm over
+# seeds 0-9, so 2 cm is ~6.5 Monte-Carlo sigmas.
+TOLERANCE = {"particle_filter": 0.02}
 
 
 def backend_config(name):

@@ -33,6 +33,7 @@ from hullslam.backend.base import (
 )
 from hullslam.backend.baselines import DeadReckoning, OdometryOnly
 from hullslam.backend.isam2 import Isam2Backend
+from hullslam.backend.particle_filter import ParticleFilter
 from hullslam.config.backend import Isam2Config
 
 ENTRY_POINT_GROUP = "hullslam.backends"
@@ -41,7 +42,7 @@ ENTRY_POINT_GROUP = "hullslam.backends"
 def _registry() -> dict[str, type[Backend]]:
     """Short names (``backend: {name: ...}``) -> implementations: built-ins, then plug-ins."""
     out: dict[str, type[Backend]] = {cls.name: cls for cls in (Isam2Backend, DeadReckoning,
-                                                              OdometryOnly)}
+                                                              OdometryOnly, ParticleFilter)}
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
             cls = ep.load()

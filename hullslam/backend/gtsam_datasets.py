@@ -5,6 +5,17 @@ City10000 (``T1_city10000_04.txt``, Olson's simulated city with GTSAM's ground t
 (z = roll = pitch = 0) so the same ``Isam2Backend.add`` that runs hull missions runs it: a
 sequential edge becomes an Odometry, any other edge a LoopClosure.
 
+Victoria Park (``victoria_park.txt``, Guivant and Nebot's car among the trees of Sydney's
+Victoria Park, the classic FastSLAM data set, as GTSAM ships it): 6969 poses, 6968 odometry
+lines and 3640 tree sightings of 151 landmarks, no ground truth. GTSAM's own reader
+(``gtsam.load2D``) interprets the file: an ODOMETRY line is a relative pose with its covariance,
+a LANDMARK line a sighting at (x, y) in the car frame, which GTSAM turns into a bearing and a
+range with sigmas sqrt(v / 10) rad and sqrt(v) m ("the x-y covariance ... describes the
+uncertainty at a range of 10 m"; 0.2 rad and 0.63 m for every line of this file). Each
+sighting becomes a LandmarkObservation (the sensor at the car's origin: bTs = identity) of
+landmark "l<j>"; the reference solution is GTSAM's batch Levenberg-Marquardt over the same
+factors in 2-D (``victoria_park_batch``).
+
 City10000 lines read ``EDGE2 i 1 j 0 m x1 y1 th1 [x2 y2 th2]``: an edge from pose i to pose j
 with m hypotheses of the relative pose j in i (m, m, rad). GTSAM's ISAM2_City10000 example
 (examples/ISAM2_City10000.cpp, City10000.h) uses the first hypothesis when it runs "without
@@ -16,13 +27,21 @@ sequential; their second hypothesis is the outlier.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 
 from hullslam import HullSlamError
-from hullslam.constraints import Constraint, LoopClosure, Odometry, PosePrior, planar_covariance
+from hullslam.constraints import (
+    Constraint,
+    LandmarkObservation,
+    LoopClosure,
+    Odometry,
+    PosePrior,
+    planar_covariance,
+)
 
 # GTSAM's City10000.h: kPoseNoiseModel and kPriorNoiseModel sigmas (x m, y m, theta rad).
 CITY10000_SIGMAS = (1.0 / 30.0, 1.0 / 30.0, 1.0 / 100.0)
@@ -125,3 +144,123 @@ def planar(wTb: np.ndarray) -> np.ndarray:
     """(K, 3) x, y, theta of poses (K, 4, 4) in the z = 0 plane."""
     return np.column_stack([wTb[:, 0, 3], wTb[:, 1, 3],
                             np.arctan2(wTb[:, 1, 0], wTb[:, 0, 0])])
+
+
+VICTORIA_PARK = "victoria_park.txt"
+
+
+@dataclass(frozen=True)
+class PlanarSolution:
+    """A 2-D solution: poses (K, 3) x, y, theta (m, rad), landmarks id -> (2,) m, the time
+    the optimisation took and that of its batch LM alone (s), and the graph's error
+    0.5 sum |whitened residual|^2 there."""
+
+    poses: np.ndarray
+    landmarks: dict[str, np.ndarray]
+    time_s: float
+    lm_time_s: float
+    error: float
+
+
+@dataclass(frozen=True)
+class VictoriaParkNoise:
+    """The measurement noise given to Victoria Park's constraints (None: GTSAM's reading of
+    the file, 0.2 rad and 0.63 m): the sightings' bearing and range sigmas, and a factor on
+    the odometry's yaw sigma (1: the file's 0.002 rad per step)."""
+
+    bearing_sigma_rad: float | None = None
+    range_sigma_m: float | None = None
+    odometry_yaw_scale: float = 1.0
+
+
+def victoria_park(n_poses: int | None = None, noise: VictoriaParkNoise = VictoriaParkNoise()
+                  ) -> PlanarGraph:
+    """Victoria Park's first ``n_poses`` poses (all if None) as constraints per pose, keyed by
+    pose index k = 0, 1, 2, ... in the file's order (the file numbers poses and landmarks with
+    one counter, so its pose ids skip those of the landmarks: 0-4, 6-8, 10, ...): a prior on
+    pose 0 at the origin, the odometry from the previous pose, the pose's sightings."""
+    graph, values = gtsam.load2D(gtsam.findExampleDataFile(VICTORIA_PARK))
+    ids = sorted(int(k) for k in values.keys() if gtsam.Symbol(k).chr() == 0)
+    index = {pid: k for k, pid in enumerate(ids if n_poses is None else ids[:n_poses])}
+    per_key: list[list[Constraint]] = [[] for _ in range(len(index))]
+    per_key[0].append(PosePrior(0, np.eye(4), planar_covariance(
+        np.eye(3) * CITY10000_PRIOR_SIGMA ** 2, (1e-4,) * 3)))
+    yaw = np.diag([1.0, 1.0, noise.odometry_yaw_scale])
+    for idx in range(graph.size()):
+        f = graph.at(idx)
+        keys = [int(k) for k in f.keys()]
+        if isinstance(f, gtsam.BetweenFactorPose2) and all(k in index for k in keys):
+            i, j = index[keys[0]], index[keys[1]]
+            z = f.measured()
+            cov3 = yaw @ np.asarray(f.noiseModel().covariance()) @ yaw
+            per_key[max(i, j)].append(_edge(i, j, np.array([z.x(), z.y(), z.theta()]), cov3,
+                                            "odometry"))
+        elif isinstance(f, gtsam.BearingRangeFactor2D) and keys[0] in index:
+            m = f.measured()
+            sb, sr = f.noiseModel().sigmas()
+            sigmas = (sb if noise.bearing_sigma_rad is None else noise.bearing_sigma_rad,
+                      sr if noise.range_sigma_m is None else noise.range_sigma_m)
+            i = index[keys[0]]
+            per_key[i].append(LandmarkObservation(
+                i, f"l{gtsam.Symbol(keys[1]).index()}", float(m.bearing().theta()),
+                float(m.range()), np.diag(np.square(sigmas))))
+    return PlanarGraph(VICTORIA_PARK, per_key, None)
+
+
+def planar_optimum(graph: PlanarGraph) -> PlanarSolution:
+    """The optimum of a planar graph's constraints as GTSAM 2-D factors (Pose2 poses, Point2
+    landmarks; a Pose3 constraint's planar part and covariance): the batch reference for the
+    back-ends on the identical input.
+
+    Levenberg-Marquardt from the odometry chain can stop in a local minimum (Victoria Park:
+    error 105 330 against 2 339, the chain drifts by ~100 m), so LM starts from GTSAM's iSAM2
+    run pose by pose over the same factors (a new pose from its odometry, a landmark at its
+    first sighting) and polishes it (Victoria Park: 2 iterations, 1.5 cm RMS from the iSAM2
+    poses). time_s: iSAM2 and LM together, ``lm_time_s`` LM alone.
+    """
+    planar_idx = [3, 4, 2]
+    isam = gtsam.ISAM2()
+    every = gtsam.NonlinearFactorGraph()
+    landmarks: dict[str, int] = {}
+    start = time.perf_counter()
+    for k, constraints in enumerate(graph.per_key):
+        new, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        guess = None
+        for c in constraints:
+            if isinstance(c, PosePrior):
+                T = gtsam.Pose2(*planar(np.asarray(c.wTb)[None])[0])
+                new.add(gtsam.PriorFactorPose2(k, T, gtsam.noiseModel.Gaussian.Covariance(
+                    c.cov[np.ix_(planar_idx, planar_idx)])))
+                guess = T
+            elif isinstance(c, Odometry | LoopClosure):
+                z = gtsam.Pose2(*planar(np.asarray(c.b1Tb2)[None])[0])
+                new.add(gtsam.BetweenFactorPose2(c.key1, c.key2, z,
+                                                 gtsam.noiseModel.Gaussian.Covariance(
+                                                     c.cov[np.ix_(planar_idx, planar_idx)])))
+                if guess is None and c.key2 == k:
+                    guess = isam.calculateEstimatePose2(c.key1).compose(z)
+        values.insert(k, guess if guess is not None else gtsam.Pose2())
+        for c in constraints:
+            if isinstance(c, LandmarkObservation):
+                key = gtsam.symbol("l", landmarks.setdefault(c.landmark_id, len(landmarks)))
+                new.add(gtsam.BearingRangeFactor2D(
+                    k, key, gtsam.Rot2(c.bearing_rad), c.range_m,
+                    gtsam.noiseModel.Gaussian.Covariance(np.asarray(c.cov))))
+                if not (isam.getLinearizationPoint().exists(key) or values.exists(key)):
+                    values.insert(key, values.atPose2(k).transformFrom(
+                        c.range_m * np.array([np.cos(c.bearing_rad), np.sin(c.bearing_rad)])))
+        isam.update(new, values)
+        every.push_back(new)
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(100)
+    params.setRelativeErrorTol(1e-10)
+    params.setAbsoluteErrorTol(1e-12)
+    lm_start = time.perf_counter()
+    result = gtsam.LevenbergMarquardtOptimizer(every, isam.calculateEstimate(),
+                                               params).optimize()
+    end = time.perf_counter()
+    poses = np.array([[p.x(), p.y(), p.theta()]
+                      for p in (result.atPose2(k) for k in range(len(graph.per_key)))])
+    return PlanarSolution(poses, {lid: np.asarray(result.atPoint2(gtsam.symbol("l", j)))
+                                  for lid, j in landmarks.items()},
+                          end - start, end - lm_start, float(every.error(result)))

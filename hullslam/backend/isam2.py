@@ -53,6 +53,7 @@ from hullslam.backend.base import (
     invalid_reason,
 )
 from hullslam.backend.imu import preintegrate_rotation
+from hullslam.backend.wheels import white_wheel_cov
 from hullslam.config.backend import Isam2Config, RobustConfig
 from hullslam.config.schema import SensorsConfig
 from hullslam.constraints import (
@@ -140,8 +141,8 @@ def resolved_config(config: Isam2Config, sensors: SensorsConfig) -> Isam2Config:
             "gyro_bias_deg_h": (spec_imu.gyro_bias_stability_deg_h
                                 if imu.gyro_bias_deg_h is None else imu.gyro_bias_deg_h)}),
         "depth_bias": depth.model_copy(update={
-            "sigma_m": (spec_depth.total_error_fs_pct / 100.0 * spec_depth.full_scale_m / 3.0
-                        if depth.sigma_m is None else depth.sigma_m)})})
+            "sigma_m": (spec_depth.offset_sigma_m if depth.sigma_m is None
+                        else depth.sigma_m)})})
 
 
 def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
@@ -459,23 +460,8 @@ class Isam2Backend:
         return key
 
     def _wheel_white_cov(self, c: Odometry) -> np.ndarray:
-        """The wheel covariance (6, 6) with the front-end's creep floor replaced by the
-        residual one (see WheelScaleConfig): x, y (tangent 3, 4) by the chord, yaw (2) by the
-        net turn, which never exceed the distance and the angle the front-end used."""
-        cfg = self.config.wheel_scale
-        drop = cfg.frontend_floor_frac ** 2 - cfg.residual_floor_frac ** 2
-        chord2 = float(c.b1Tb2[0, 3] ** 2 + c.b1Tb2[1, 3] ** 2)
-        turn2 = float(np.sum(factors.so3_log(c.b1Tb2[:3, :3]) ** 2))
-        cov = np.array(c.cov, dtype=float)
-        cov[3, 3] -= drop * chord2
-        cov[4, 4] -= drop * chord2
-        cov[2, 2] -= drop * turn2
-        if np.min(np.linalg.eigvalsh(0.5 * (cov + cov.T))) <= 0.0:
-            raise HullSlamError(
-                f"backend.wheel_scale.frontend_floor_frac: {cfg.frontend_floor_frac} is more "
-                f"than the creep floor in the wheel odometry {c.key1} -> {c.key2}; set it to "
-                "the front-end's WheelModel.floor_frac")
-        return cov
+        """The wheel covariance with the creep floor replaced (``wheels.white_wheel_cov``)."""
+        return white_wheel_cov(c, self.config.wheel_scale)
 
     def _gyro_bias_key(self, keyframe: Keyframe, graph: gtsam.NonlinearFactorGraph,
                        values: gtsam.Values) -> int:

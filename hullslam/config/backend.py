@@ -229,6 +229,66 @@ class DeadReckoningConfig(StrictModel):
     keyframes: KeyframePolicy = KeyframePolicy()
 
 
+class FilterImuConfig(StrictModel):
+    """How the particle filter uses an ImuSegment: the gyro's relative rotation joins the
+    proposal (its yaw about body z), the accelerometer's gravity direction weighs the
+    particles (it fixes the heading on a vertical side and the girth on a bilge; only with the
+    hull, whose ship frame has z up). Noise null: the recording's sensor specification, as for
+    ``ImuFactorConfig``; gravity_sigma_deg and max_dynamic_mps2 as there."""
+
+    gyro_noise_deg_s_rthz: float | None = Field(None, ge=0, le=10)
+    gyro_bias_deg_h: float | None = Field(None, ge=0, le=3600)
+    gravity: bool = True
+    gravity_sigma_deg: float = Field(0.5, gt=0, le=30)
+    max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
+
+
+class ParticleFilterConfig(StrictModel):
+    """Rao-Blackwellised particle filter (FastSLAM) on the hull chart; see
+    ``hullslam.backend.particle_filter`` for the model.
+
+    particles: N. proposal: "fastslam2" samples each pose from the motion model conditioned on
+    that keyframe's depth, gravity and landmark observations (linearised per particle);
+    "fastslam1" from the motion model alone, the measurements only weigh. resample_ess_frac:
+    resample (systematic) when the effective sample size falls below this fraction of N.
+    robust_sources, odometry_gate_chi2_pct: an odometry of a robust source whose increment
+    disagrees with the other sources' beyond this chi-square quantile (%) is left out of that
+    keyframe's proposal (counted in the diagnostics), the filter's counterpart of iSAM2's robust
+    kernel on the wheels. data_association: "known" uses the observations' landmark ids;
+    "maximum_likelihood" ignores them, each particle picks its most likely landmark (its own
+    and the a-priori map's) or makes a new one when none lies within ``association_gate_chi2_pct``
+    (%). new_landmarks: false matches only the a-priori map (relocalisation), an observation
+    that matches none weighs nothing. use_map: the point objects of the a-priori map (at most
+    ``map_max_size_m`` long and wide) are landmarks from the start, at their chart position
+    with ``map_sigma_m`` per axis. landmark_gate_chi2_pct: a known-association observation
+    beyond it is an outlier for that particle: weighed at the gate, not used. loop_closure_cauchy:
+    the Cauchy kernel's threshold (sigmas) of a loop closure's weight. fallback_sigma_*: a
+    keyframe without usable odometry spreads the cloud by these (and a warning names it).
+    """
+
+    name: Literal["particle_filter"] = "particle_filter"
+    particles: int = Field(500, ge=1, le=1_000_000)
+    proposal: Literal["fastslam2", "fastslam1"] = "fastslam2"
+    resample_ess_frac: float = Field(0.5, gt=0, le=1)
+    robust_sources: list[str] = ["wheels"]
+    odometry_gate_chi2_pct: float = Field(99.9, gt=0, lt=100)
+    data_association: Literal["known", "maximum_likelihood"] = "known"
+    association_gate_chi2_pct: float = Field(99.0, gt=0, lt=100)
+    new_landmarks: bool = True
+    use_map: bool = True
+    map_max_size_m: float = Field(2.0, gt=0, le=100)
+    map_sigma_m: float = Field(0.05, gt=0, le=100)
+    landmark_gate_chi2_pct: float = Field(99.99, gt=0, lt=100)
+    loop_closure_cauchy: float = Field(2.5, gt=0, le=100)
+    fallback_sigma_rad: float = Field(0.5, gt=0, le=10)
+    fallback_sigma_m: float = Field(5.0, gt=0, le=1000)
+    imu: FilterImuConfig = FilterImuConfig()
+    depth_bias: DepthBiasConfig = DepthBiasConfig()
+    wheel_scale: WheelScaleConfig = WheelScaleConfig()  # per particle, for the "wheels"
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
 BackendConfig = Annotated[
-    Isam2Config | OdometryOnlyConfig | DeadReckoningConfig, Field(discriminator="name")
+    Isam2Config | OdometryOnlyConfig | DeadReckoningConfig | ParticleFilterConfig,
+    Field(discriminator="name"),
 ]

@@ -245,6 +245,11 @@ class DepthConfig(StrictModel):
     lever_y_m: float = Field(0.0, ge=-3, le=3)
     lever_z_m: float = Field(0.15, ge=-3, le=3)
 
+    @property
+    def offset_sigma_m(self) -> float:
+        """1 sigma of the mission offset (m): the total error bound is 3 sigma."""
+        return self.total_error_fs_pct / 100.0 * self.full_scale_m / 3.0
+
 
 class SensorsConfig(StrictModel):
     wheels: WheelEncoderConfig = WheelEncoderConfig()
