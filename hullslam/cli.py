@@ -123,8 +123,7 @@ def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path |
              overrides: tuple[str, ...]) -> None:
     """Sonar odometry over RECORDING into a run folder."""
     from hullslam.config import load_config
-    from hullslam.config.frontend import FrontendConfig
-    from hullslam.pipeline import run_odometry
+    from hullslam.pipeline import FrontendConfig, run_odometry
 
     config = load_config(FrontendConfig, config_path, overrides)
     summary = run_odometry(recording, out, config, progress=_progress(ctx.obj["quiet"]))
@@ -143,8 +142,7 @@ def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, .
     """Run EXPERIMENT.yaml (dataset, front-ends, back-end) into a run folder; with
     ``backends:``, every back-end over the same data into RUN/runs/LABEL/, compared in RUN."""
     from hullslam.config import load_config
-    from hullslam.config.experiment import ExperimentConfig
-    from hullslam.pipeline import run_experiment
+    from hullslam.pipeline import ExperimentConfig, run_experiment
 
     config = load_config(ExperimentConfig, experiment, overrides)
     summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
@@ -209,7 +207,7 @@ def config_dump(section: str | None) -> None:
     ``frontend`` for the front-end config of ``hullslam odometry``."""
     from hullslam.config import ScenarioConfig, dump_yaml
     from hullslam.config.base import section_of
-    from hullslam.config.frontend import FrontendConfig
+    from hullslam.pipeline import FrontendConfig
 
     head, _, rest = (section or "").partition(".")
     if head == "frontend":

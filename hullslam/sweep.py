@@ -48,10 +48,10 @@ from typing import Any
 
 from hullslam import HullSlamError
 from hullslam.config.base import load_config, parse_override, read_yaml, set_dotted, validate
-from hullslam.config.experiment import ExperimentConfig
 from hullslam.config.sweep import SweepConfig, overlaps
 from hullslam.evaluation.metrics import Metric, read_metrics
 from hullslam.pipeline import (
+    ExperimentConfig,
     Progress,
     check_experiment,  # run_experiment's start-up check
     run_experiment,

@@ -13,11 +13,11 @@ from hullslam.backend import (
     check_supported,
     make_backend,
 )
-from hullslam.config.backend import BackendConfig
 from hullslam.config.base import load_config
 from hullslam.config.schema import ScenarioConfig
 from hullslam.constraints import Keyframe, Odometry, PosePrior
 from hullslam.geometry.se3 import from_quat, inverse
+from hullslam.pipeline.config import BackendConfig
 from hullslam.sim.scenario import simulate_mission
 from hullslam.types import Metric
 

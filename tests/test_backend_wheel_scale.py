@@ -95,7 +95,7 @@ def rates(v_mps: float, w_rad_s: float, n: int = 21, rate_hz: float = 20.0) -> B
     t = np.arange(n) / rate_hz
     cov = np.tile(np.diag([0.0025 ** 2, 0.003 ** 2]), (n, 1, 1))
     return BodyRates(t, np.full(n, v_mps), np.full(n, w_rad_s), cov, np.full(n, np.nan),
-                     np.zeros(n, bool), np.full(n, -1))
+                     np.zeros(n, bool), np.full(n, -1), np.ones(n, bool))
 
 
 def test_defaults_pair_with_the_wheel_front_end():

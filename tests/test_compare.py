@@ -18,12 +18,14 @@ from click.testing import CliRunner
 from test_run import FAST_SONAR, RUN_FILES
 
 import hullslam.pipeline as pipeline
+import hullslam.pipeline.dataset as pipeline_dataset
+import hullslam.pipeline.run as pipeline_run
 from hullslam import HullSlamError
 from hullslam.cli import main
 from hullslam.config import load_config
 from hullslam.config.base import validate
-from hullslam.config.experiment import ExperimentConfig
 from hullslam.evaluation.compare import compare_runs, same_truth, unique_labels
+from hullslam.pipeline import ExperimentConfig
 from hullslam.trajectory import Trajectory, planar_quat, read_tum, write_tum
 
 COMPARISON_FILES = ("comparison.md", "comparison.csv", "report.html", "plots/trajectories.png",
@@ -172,19 +174,19 @@ def test_comparison_table_is_the_runs_metrics(multi, tmp_path):
 def test_scenario_simulated_once_and_front_ends_run_once(world, monkeypatch):
     """With sonar: one simulation into RUN/recording/, one sonar odometry, and every back-end
     on the sonar keyframes."""
-    calls = {"simulate": 0, "sonar": 0, "wheels": 0}
+    calls = {"simulate": 0}
+    simulate, frontend = pipeline_dataset.simulate_recording, pipeline_run._frontend
 
-    def counting(name, fn):
-        def wrapped(*args, **kwargs):
-            calls[name] += 1
-            return fn(*args, **kwargs)
-        return wrapped
+    def counting_simulate(*args, **kwargs):
+        calls["simulate"] += 1
+        return simulate(*args, **kwargs)
 
-    monkeypatch.setattr(pipeline, "simulate_recording",
-                        counting("simulate", pipeline.simulate_recording))
-    monkeypatch.setattr(pipeline, "run_sonar_odometry",
-                        counting("sonar", pipeline.run_sonar_odometry))
-    monkeypatch.setattr(pipeline, "wheel_odometry", counting("wheels", pipeline.wheel_odometry))
+    def counting_frontend(name, *args):
+        calls[name] = calls.get(name, 0) + 1
+        return frontend(name, *args)
+
+    monkeypatch.setattr(pipeline_dataset, "simulate_recording", counting_simulate)
+    monkeypatch.setattr(pipeline_run, "_frontend", counting_frontend)
     config = validate(ExperimentConfig, {
         "name": "sim", "dataset": {"scenario": "tiny.yaml"}, "frontend": FAST_SONAR,
         "sources": {"sonar": True},
@@ -192,7 +194,7 @@ def test_scenario_simulated_once_and_front_ends_run_once(world, monkeypatch):
                      {"name": "odometry_only", "source": "wheels"}, {"name": "dead_reckoning"}]})
     out = world["root"] / "out_sim"
     summary = pipeline.run_experiment(config, out, base_dir=world["root"])
-    assert calls == {"simulate": 1, "sonar": 1, "wheels": 1}
+    assert calls == {"simulate": 1, "sonar": 1, "wheels": 1, "dead_reckoning": 1}
     assert (out / "recording" / "sonar.yaml").is_file()
     labels = ["odometry_only", "odometry_only_2", "dead_reckoning"]
     assert summary.splitlines()[1].startswith("  runs/odometry_only: odometry_only, ")

@@ -19,9 +19,6 @@ model (a pydantic model with ``name: Literal["its name"]``) joins the experiment
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
-
-from hullslam import HullSlamError
 from hullslam.backend.base import (
     Backend,
     BackendContext,
@@ -34,29 +31,11 @@ from hullslam.backend.base import (
 from hullslam.backend.baselines import DeadReckoning, OdometryOnly
 from hullslam.backend.isam2 import Isam2Backend
 from hullslam.config.backend import Isam2Config
+from hullslam.plugins import registry
 
-ENTRY_POINT_GROUP = "hullslam.backends"
-
-
-def _registry() -> dict[str, type[Backend]]:
-    """Short names (``backend: {name: ...}``) -> implementations: built-ins, then plug-ins."""
-    out: dict[str, type[Backend]] = {cls.name: cls for cls in (Isam2Backend, DeadReckoning,
-                                                              OdometryOnly)}
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        try:
-            cls = ep.load()
-        except Exception as exc:  # a broken plug-in names itself instead of breaking hullslam
-            raise HullSlamError(f"entry point {ENTRY_POINT_GROUP}:{ep.name} ({ep.value}) "
-                                f"failed to load: {exc}") from exc
-        if ep.name in out or getattr(cls, "name", None) != ep.name:
-            raise HullSlamError(f"entry point {ENTRY_POINT_GROUP}:{ep.name}: "
-                                + ("the name is taken" if ep.name in out else
-                                   f"its class is named '{getattr(cls, 'name', None)}'"))
-        out[ep.name] = cls
-    return out
-
-
-BACKENDS: dict[str, type[Backend]] = _registry()
+# Short names (``backend: {name: ...}``) -> implementations: built-ins, then plug-ins.
+BACKENDS: dict[str, type[Backend]] = registry((Isam2Backend, DeadReckoning, OdometryOnly),
+                                              "hullslam.backends")
 
 
 def make_backend(config=None, context: BackendContext | None = None) -> Backend:

@@ -1,12 +1,13 @@
 """Back-end configs: a discriminated union on ``name`` (``backend: {name: isam2, ...}``).
 
 Every model is strict (unknown keys are errors) and bounded. ``make_backend`` in
-``hullslam.backend`` turns one of these into a running back-end.
+``hullslam.backend`` turns one of these into a running back-end; the experiment's
+``BackendConfig`` union of every registered back-end's model is in ``hullslam.pipeline.config``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -227,8 +228,3 @@ class DeadReckoningConfig(StrictModel):
 
     name: Literal["dead_reckoning"] = "dead_reckoning"
     keyframes: KeyframePolicy = KeyframePolicy()
-
-
-BackendConfig = Annotated[
-    Isam2Config | OdometryOnlyConfig | DeadReckoningConfig, Field(discriminator="name")
-]

@@ -1,4 +1,5 @@
-"""Front-end configs: sonar odometry (and, as they land, the other front-ends)."""
+"""Front-end configs: sonar odometry (the experiment's ``frontend`` section is built from the
+registered front-ends in ``hullslam.pipeline.config``)."""
 
 from __future__ import annotations
 
@@ -89,14 +90,3 @@ PSR_MIN = {"thesis": 40.0, "default": 12.0}
 def psr_threshold(cfg: SonarOdometryConfig) -> float:
     """The PSR acceptance threshold in force."""
     return PSR_MIN[cfg.preset] if cfg.psr_min is None else cfg.psr_min
-
-
-class FrontendConfig(StrictModel):
-    """The front-ends of a run (``hullslam odometry --config`` reads this)."""
-
-    sonar_odometry: SonarOdometryConfig = SonarOdometryConfig()
-    # Threads of OpenCV and of the BLAS (numpy's matrix products) during a run; 0 = the
-    # libraries' own choice (all cores). With more than one thread the order of parallel sums
-    # varies and the registrations differ at the 1e-8 m level with the thread count; at 1 a
-    # run is the same bit for bit in every process.
-    threads: int = Field(1, ge=0, le=256)

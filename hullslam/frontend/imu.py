@@ -1,11 +1,15 @@
-"""IMU helpers for the front-end: cut the IMU stream into per-keyframe segments (numpy only)."""
+"""The IMU front-end: the IMU stream cut into per-keyframe segments (numpy only)."""
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
-from hullslam.constraints import ImuSegment
-from hullslam.measurements import ImuSeries
+from hullslam.constraints import Constraint, ImuSegment, Keyframe
+from hullslam.frontend.base import FrontendContext, FrontendSummary
+from hullslam.frontend.history import SensorHistory
+from hullslam.measurements import ImuSeries, Measurement
 
 
 def imu_segments(imu: ImuSeries, keyframe_t: np.ndarray, first_key: int = 0
@@ -29,3 +33,40 @@ def imu_segments(imu: ImuSeries, keyframe_t: np.ndarray, first_key: int = 0
         accel = np.vstack([ends_accel[i], imu.accel[inside], ends_accel[i + 1]])
         out.append(ImuSegment(first_key + i, first_key + i + 1, t, gyro, accel))
     return out
+
+
+class ImuFrontend:
+    """The "imu" source: the raw IMU samples between consecutive keyframes (``imu_segments``),
+    for the back-end to preintegrate."""
+
+    name: ClassVar[str] = "imu"
+    produces: ClassVar[frozenset[type]] = frozenset({ImuSegment})
+    needs: ClassVar[frozenset[str]] = frozenset({"imu"})
+    Config: ClassVar[type | None] = None
+    config_key: ClassVar[str | None] = None
+    switch: ClassVar[bool] = True
+    per_backend: ClassVar[bool] = False
+
+    def __init__(self) -> None:
+        self.history = SensorHistory()
+        self._last: Keyframe | None = None
+
+    @classmethod
+    def create(cls, config: None, context: FrontendContext) -> ImuFrontend:
+        return cls()
+
+    def push(self, m: Measurement) -> None:
+        if isinstance(m, ImuSeries):
+            self.history.push(m)
+
+    def constraints(self, keyframe: Keyframe) -> list[Constraint]:
+        last, self._last = self._last, keyframe
+        out = []
+        if last is not None and self.history.imu is not None:
+            out = imu_segments(self.history.imu, np.array([last.t_s, keyframe.t_s]),
+                               first_key=last.key)
+        self.history.forget(keyframe.t_s)
+        return out
+
+    def summary(self) -> FrontendSummary:
+        return FrontendSummary()

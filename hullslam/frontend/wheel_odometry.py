@@ -31,14 +31,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from hullslam import HullSlamError
+from hullslam.config.backend import KeyframePolicy
 from hullslam.config.schema import RobotConfig, WheelEncoderConfig
-from hullslam.constraints import Odometry, planar_covariance
+from hullslam.constraints import Constraint, Keyframe, Odometry, planar_covariance
+from hullslam.frontend.base import FrontendContext, FrontendSummary
+from hullslam.frontend.history import SensorHistory
 from hullslam.geometry.se3 import planar
-from hullslam.measurements import ImuSeries, WheelSeries
+from hullslam.measurements import (
+    ImuSeries,
+    Measurement,
+    SonarFrame,
+    WheelSeries,
+    series_concat,
+    series_forget,
+)
 
 CHI2_GATE_99 = {1: 6.63, 2: 9.21}  # chi-square 99 % quantiles by degrees of freedom
 
@@ -99,7 +110,8 @@ class BodyRates:
 
     t: (N,) s; v: (N,) m/s; w: (N,) rad/s; cov: (N, 2, 2) of (v, w); chi2: (N,) disagreement
     of all the readings (NaN where fewer than three readings); inflated: (N,) bool, down-weighted
-    (failed the gate: one encoder excluded or the covariance inflated, or too few readings).
+    (failed the gate: one encoder excluded or the covariance inflated, or too few readings);
+    good: (N,) bool, determined by its own readings (the others hold the last good value).
     """
 
     t: np.ndarray
@@ -109,6 +121,7 @@ class BodyRates:
     chi2: np.ndarray
     inflated: np.ndarray
     excluded: np.ndarray  # (N,) int: the encoder left out (index into ENCODERS), -1 none
+    good: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -195,7 +208,8 @@ def _gate(chi2: np.ndarray, dof: np.ndarray) -> np.ndarray:
     return np.isfinite(chi2) & (chi2 > limit)
 
 
-def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
+def fuse_wheels(wheels: WheelSeries, model: WheelModel, held: np.ndarray | None = None
+                ) -> BodyRates:
     """Body speed and yaw rate of every sample from the three wheel and the steering encoders.
 
     A sample whose readings disagree beyond the 99 % gate is first tested for one faulty
@@ -206,6 +220,9 @@ def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
     not isolated and the full solution is kept, as for a sample with only two of the wheels
     (one test, nothing to leave out). Either way the sample's covariance is inflated by the
     disagreement, chi2 / dof.
+
+    held: the (v, w) (2,) of the last good sample before these (a stream fused chunk by
+    chunk), held over the first samples if they are not determined; None: zero.
     """
     vf, al, vl, vr = (np.asarray(a, dtype=float) for a in
                       (wheels.v_front, wheels.steer, wheels.v_left, wheels.v_right))
@@ -237,11 +254,12 @@ def fuse_wheels(wheels: WheelSeries, model: WheelModel) -> BodyRates:
     # Samples with too few readings hold the last good value with a large covariance.
     arm = model.arm_m
     gap = np.diag([model.gap_speed_sigma_mps ** 2, (model.gap_speed_sigma_mps / arm) ** 2])
-    held = np.maximum.accumulate(np.where(good, np.arange(n), -1))
-    x[~good] = np.where((held >= 0)[:, None], x[np.maximum(held, 0)], 0.0)[~good]
+    last = np.maximum.accumulate(np.where(good, np.arange(n), -1))
+    before = np.zeros(2) if held is None else np.asarray(held, dtype=float)
+    x[~good] = np.where((last >= 0)[:, None], x[np.maximum(last, 0)], before)[~good]
     cov[~good] = gap
     return BodyRates(t=np.asarray(wheels.t, dtype=float), v=x[:, 0], w=x[:, 1], cov=cov,
-                     chi2=chi2, inflated=bad | ~good, excluded=excluded)
+                     chi2=chi2, inflated=bad | ~good, excluded=excluded, good=good)
 
 
 def integrate(rates: BodyRates, t0_s: float, t1_s: float, model: WheelModel) -> PlanarIncrement:
@@ -320,7 +338,7 @@ def dead_reckoning_rates(wheels: WheelSeries, imu: ImuSeries, model: WheelModel,
     cov[:, 0, 0] = np.where(present, model.speed_sigma_mps ** 2, model.gap_speed_sigma_mps ** 2)
     cov[:, 1, 1] = gyro_noise_rad_s_rthz ** 2 / dt
     return BodyRates(t=t, v=v, w=w, cov=cov, chi2=np.full(len(t), np.nan), inflated=~present,
-                     excluded=np.full(len(t), -1))
+                     excluded=np.full(len(t), -1), good=present)
 
 
 def dead_reckoning_odometry(wheels: WheelSeries, imu: ImuSeries, keyframe_t: np.ndarray,
@@ -357,3 +375,161 @@ def select_keyframes(rates: BodyRates, candidate_t: np.ndarray, min_interval_s: 
         if elapsed >= max_interval_s or (elapsed >= min_interval_s and moved):
             chosen.append(i)
     return cand[chosen]
+
+
+class _StreamedRates:
+    """The fused wheel rates of a stream, fused chunk by chunk (the last good value carried
+    across chunks, so they equal ``fuse_wheels`` of the whole series) and forgotten before a
+    time."""
+
+    def __init__(self, model: WheelModel) -> None:
+        self.model = model
+        self.rates: BodyRates | None = None
+        self._held: np.ndarray | None = None
+
+    def push(self, chunk: WheelSeries) -> BodyRates:
+        rates = fuse_wheels(chunk, self.model, self._held)
+        if rates.good.any():
+            last = int(np.flatnonzero(rates.good)[-1])
+            self._held = np.array([rates.v[last], rates.w[last]])
+        self.rates = series_concat(self.rates, rates)
+        return rates
+
+    def forget(self, t_s: float) -> None:
+        self.rates = series_forget(self.rates, t_s)
+
+    def increment(self, t0_s: float, t1_s: float) -> PlanarIncrement:
+        """``integrate`` over [t0_s, t1_s]; no motion (and no covariance) before any sample."""
+        if self.rates is None:
+            return PlanarIncrement(0.0, 0.0, 0.0, np.zeros((3, 3)), 0.0, 0)
+        return integrate(self.rates, t0_s, t1_s, self.model)
+
+
+class WheelsFrontend:
+    """The "wheels" source: tricycle odometry of the three wheel and the steering encoders
+    between consecutive keyframes (``fuse_wheels``, ``integrate``), with the robot.yaml model."""
+
+    name: ClassVar[str] = "wheels"
+    produces: ClassVar[frozenset[type]] = frozenset({Odometry})
+    needs: ClassVar[frozenset[str]] = frozenset({"wheels"})
+    Config: ClassVar[type | None] = None
+    config_key: ClassVar[str | None] = None
+    switch: ClassVar[bool] = True
+    per_backend: ClassVar[bool] = False
+
+    def __init__(self, context: FrontendContext) -> None:
+        self.model = WheelModel.from_config(context.robot, context.sensors.wheels)
+        self._rates = _StreamedRates(self.model)
+        self._last: Keyframe | None = None
+
+    @classmethod
+    def create(cls, config: None, context: FrontendContext) -> WheelsFrontend:
+        return cls(context)
+
+    def push(self, m: Measurement) -> None:
+        if isinstance(m, WheelSeries):
+            self._rates.push(m)
+
+    def constraints(self, keyframe: Keyframe) -> list[Constraint]:
+        last, self._last = self._last, keyframe
+        self._rates.forget(last.t_s if last is not None else keyframe.t_s)
+        if last is None:
+            return []
+        inc = self._rates.increment(last.t_s, keyframe.t_s)
+        return [to_odometry(inc, last.key, keyframe.key, self.model)]
+
+    def summary(self) -> FrontendSummary:
+        return FrontendSummary()
+
+
+class DeadReckoningFrontend:
+    """The current system's odometry (thesis eq. 7-1: min of the three wheel speeds, gyro
+    heading), source "dead_reckoning": what the dead-reckoning baseline chains. Not a switch:
+    a back-end asks for it (``SourceUse.own``)."""
+
+    name: ClassVar[str] = "dead_reckoning"
+    produces: ClassVar[frozenset[type]] = frozenset({Odometry})
+    needs: ClassVar[frozenset[str]] = frozenset({"wheels", "imu"})
+    Config: ClassVar[type | None] = None
+    config_key: ClassVar[str | None] = None
+    switch: ClassVar[bool] = False
+    per_backend: ClassVar[bool] = False
+
+    def __init__(self, context: FrontendContext) -> None:
+        self.model = WheelModel.from_config(context.robot, context.sensors.wheels)
+        self.gyro_noise = math.radians(context.sensors.imu.gyro_noise_deg_s_rthz)
+        self.history = SensorHistory()
+        self._last: Keyframe | None = None
+
+    @classmethod
+    def create(cls, config: None, context: FrontendContext) -> DeadReckoningFrontend:
+        return cls(context)
+
+    def push(self, m: Measurement) -> None:
+        self.history.push(m)
+
+    def constraints(self, keyframe: Keyframe) -> list[Constraint]:
+        last, self._last = self._last, keyframe
+        h, out = self.history, []
+        if last is not None and h.wheels is not None and h.imu is not None:
+            rates = dead_reckoning_rates(h.wheels, h.imu, self.model, self.gyro_noise)
+            out = [to_odometry(integrate(rates, last.t_s, keyframe.t_s, self.model), last.key,
+                               keyframe.key, self.model, source=self.name)]
+        # Keep the wheel sample before the keyframe (its period ends after it) and the IMU
+        # samples from before that one (the heading at its time).
+        keep = keyframe.t_s
+        if h.wheels is not None and len(h.wheels.t):
+            i = max(int(np.searchsorted(h.wheels.t, keyframe.t_s, side="left")) - 1, 0)
+            keep = min(keep, float(h.wheels.t[i]))
+        h.forget(keep)
+        return out
+
+    def summary(self) -> FrontendSummary:
+        return FrontendSummary()
+
+
+class WheelKeyframes:
+    """Keyframes chosen among the sonar frames as the stream goes by, from the fused wheel
+    rates, by a back-end's keyframe policy (``select_keyframes`` over a whole series)."""
+
+    def __init__(self, model: WheelModel, policy: KeyframePolicy) -> None:
+        self.policy = policy
+        self._rates = _StreamedRates(model)
+        self._cum: tuple[np.ndarray, np.ndarray] | None = None  # distance, turn at each sample
+        self._chosen: tuple[float, float, float] | None = None  # t, distance, turn
+
+    def push(self, m: Measurement) -> None:
+        if not isinstance(m, WheelSeries):
+            return
+        prev = self._rates.rates
+        r = self._rates.push(m)
+        t_prev = prev.t[-1] if prev is not None and len(prev.t) else (r.t[0] if len(r.t) else 0.0)
+        dt = np.diff(r.t, prepend=t_prev)
+        base = (0.0, 0.0) if self._cum is None else (self._cum[0][-1], self._cum[1][-1])
+        dist = base[0] + np.cumsum(np.abs(r.v) * dt)
+        turn = base[1] + np.cumsum(r.w * dt)
+        self._cum = (dist, turn) if self._cum is None else (
+            np.concatenate([self._cum[0], dist]), np.concatenate([self._cum[1], turn]))
+
+    def is_keyframe(self, frame: SonarFrame) -> bool:
+        """Whether ``frame`` becomes the next keyframe (the first frame always does)."""
+        rates = self._rates.rates
+        if rates is None or self._cum is None:
+            raise HullSlamError("keyframes: no wheel sample before the sonar frame at "
+                                f"{frame.t:.3f} s; the wheel policy needs wheels.csv")
+        dist = float(np.interp(frame.t, rates.t, self._cum[0]))
+        turn = float(np.interp(frame.t, rates.t, self._cum[1]))
+        p = self.policy
+        chosen = self._chosen is None
+        if not chosen:
+            t0, d0, a0 = self._chosen
+            elapsed = frame.t - t0
+            moved = dist - d0 >= p.distance_m or abs(turn - a0) >= math.radians(p.rotation_deg)
+            chosen = elapsed >= p.max_interval_s or (elapsed >= p.min_interval_s and moved)
+        if chosen:
+            self._chosen = (frame.t, dist, turn)
+        # The samples before this frame are needed no more (the next ones interpolate later).
+        keep = int(max(np.searchsorted(rates.t, frame.t, side="left") - 1, 0))
+        self._rates.forget(frame.t)
+        self._cum = (self._cum[0][keep:], self._cum[1][keep:])
+        return chosen

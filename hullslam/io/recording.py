@@ -15,6 +15,7 @@ or a malformed YAML raise a HullSlamError naming the file (and the row).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +32,15 @@ from hullslam.hull.objects import HullObject, read_objects_yaml, write_objects_y
 from hullslam.hull.surface import Hull
 from hullslam.io.atomic import AtomicFolder
 from hullslam.io.csvio import read_table, write_rows, write_table
-from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
+from hullslam.measurements import (
+    KINDS,
+    DepthSeries,
+    ImuSeries,
+    Measurement,
+    Series,
+    WheelSeries,
+    interleave,
+)
 from hullslam.trajectory import Trajectory
 
 FRAME_NAME = "{:06d}.png"
@@ -131,7 +140,12 @@ class RobotFile(StrictModel):
 
 @dataclass(frozen=True)
 class Recording:
-    """A validated recording folder. Frames are loaded on demand with :meth:`frame`."""
+    """A validated recording folder. Frames are loaded on demand with :meth:`frame`.
+
+    ``render``: where the frames come from instead of ``frames/`` (a simulation streamed
+    without writing them: ``hullslam.sim.scenario.streamed_recording``); ``path`` then names
+    the source in messages.
+    """
 
     path: Path
     geometry: SonarGeometry
@@ -146,6 +160,7 @@ class Recording:
     objects: tuple[HullObject, ...] | None = None
     robot: RobotFile | None = None
     notes: tuple[str, ...] = field(default=())  # one line per optional part that is missing
+    render: Callable[[int], np.ndarray] | None = None
 
     def __len__(self) -> int:
         return int(self.frame_t.shape[0])
@@ -157,6 +172,8 @@ class Recording:
         """Polar image k as stored (uint8 or uint16), shape (n_range_bins, n_beams)."""
         if not 0 <= k < len(self):
             raise HullSlamError(f"{self.path}: frame {k} out of range (0..{len(self) - 1})")
+        if self.render is not None:
+            return self.render(k)
         path = self.frame_path(k)
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
@@ -174,6 +191,21 @@ class Recording:
     @property
     def hull_model(self) -> Hull | None:
         return None if self.hull is None else self.hull.hull.build()
+
+    @property
+    def series(self) -> tuple[Series, ...]:
+        """The sensor series present (wheels, IMU, depth, in that order)."""
+        return tuple(s for s in (self.wheels, self.imu, self.depth) if s is not None)
+
+    @property
+    def ends(self) -> dict[str, float]:
+        """Time of the last sample of each sensor series present (``measurements.aligned``)."""
+        return {KINDS[type(s)]: float(s.t[-1]) for s in self.series if len(s.t)}
+
+    def measurements(self) -> Iterator[Measurement]:
+        """Every measurement in time order: the frames (read as they are reached) and the
+        sensor series in chunks between them (``measurements.interleave``)."""
+        return interleave(self.frame_t, self.frame, self.series)
 
 
 def open_recording(path: Path | str) -> Recording:

@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from hullslam import HullSlamError
 from hullslam.config.base import dump_yaml
 from hullslam.config.schema import ScenarioConfig
 from hullslam.hull.objects import HullObject, build_objects
 from hullslam.hull.surface import Hull
-from hullslam.io.recording import HullFile, RecordingWriter, RobotFile
+from hullslam.io.recording import HullFile, Recording, RecordingWriter, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.appearance import Appearance
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
@@ -87,17 +88,57 @@ def _identity(iterable: Iterable, total: int, label: str) -> Iterable:
     return iterable
 
 
+def _renderer(mission: SimulatedMission, rngs: dict[str, np.random.Generator]
+              ) -> SonarRenderer:
+    """The mission's sonar renderer with its world appearance (streams "world", "sonar")."""
+    config = mission.config
+    appearance = Appearance(config.world, mission.hull, mission.objects,
+                            path=(mission.motion.t, mission.motion.s, mission.motion.g),
+                            rng=rngs["world"])
+    return SonarRenderer(config.sonar, mission.hull, mission.objects, appearance,
+                         rng=rngs["sonar"])
+
+
+def streamed_recording(config: ScenarioConfig) -> Recording:
+    """A scenario as a Recording whose frames are rendered as a stream reaches them, never
+    written: memory and disk stay flat with the mission's length.
+
+    The sensor series and the ground truth are the simulator's values (a written recording
+    holds them as rounded in its CSVs; the images are the same bit for bit). Frames are
+    rendered in order, each once per pass; asking for frame 0 starts a new pass with the
+    renderer's streams reset, so every pass gives the same frames.
+    """
+    mission = simulate_mission(config, random_streams(config.seed))
+    m = mission.frame_motion
+    state: dict[str, object] = {"next": 0}
+
+    def render(k: int) -> np.ndarray:
+        if k == 0:
+            rngs = random_streams(config.seed)
+            state["renderer"], state["rng"] = _renderer(mission, rngs), rngs["sonar"]
+        elif k != state["next"]:
+            raise HullSlamError(f"scenario '{config.name}': a streamed simulation renders its "
+                                f"frames in order (asked for {k} after {state['next'] - 1})")
+        state["next"] = k + 1
+        return state["renderer"].render(m.s[k], m.g[k], m.yaw[k], m.t[k],
+                                        state["rng"]).image
+
+    notes = ("simulated and streamed: the frames are rendered as the run reaches them and "
+             "not written",)
+    return Recording(Path(f"<scenario {config.name}, seed {config.seed}>"),
+                     config.sonar.geometry(), np.arange(len(m.t)), m.t, config.sonar.rate_hz,
+                     mission.wheels, mission.imu, mission.depth, mission.groundtruth(),
+                     HullFile(hull=config.hull), tuple(mission.objects),
+                     RobotFile.from_config(config.robot, config.sensors), notes, render=render)
+
+
 def simulate_recording(config: ScenarioConfig, out: Path | str,
                        progress: Progress = _identity) -> str:
     """Simulate a scenario into the recording folder ``out``; returns a one-line summary."""
     rngs = random_streams(config.seed)
     mission = simulate_mission(config, rngs)
     m = mission.frame_motion
-    appearance = Appearance(config.world, mission.hull, mission.objects,
-                            path=(mission.motion.t, mission.motion.s, mission.motion.g),
-                            rng=rngs["world"])
-    renderer = SonarRenderer(config.sonar, mission.hull, mission.objects, appearance,
-                             rng=rngs["sonar"])
+    renderer = _renderer(mission, rngs)
     geometry = config.sonar.geometry()
     visibility: list[list[object]] = []
     with RecordingWriter(out, geometry, config.sonar.rate_hz) as writer:

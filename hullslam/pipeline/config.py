@@ -27,7 +27,12 @@ keyframe policy::
       - {name: dead_reckoning}
 
 With several back-ends, a source switch set ``true`` must be used by at least one of them; each
-back-end takes the sources it uses (``hullslam.pipeline.backend_sources``).
+back-end takes the sources it uses (``hullslam.pipeline.sources``).
+
+The schema is built from the registries: a switch under ``sources:`` for every registered
+front-end (``hullslam.frontend.FRONTENDS``, plug-ins included), its config section under
+``frontend:`` (``config_key``), and every registered back-end's ``Config`` in the ``backend``
+union (``hullslam.backend.BACKENDS``), so a plug-in is configured like a built-in.
 """
 
 from __future__ import annotations
@@ -35,28 +40,41 @@ from __future__ import annotations
 import functools
 import operator
 from pathlib import Path
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Literal
 
 from pydantic import Field, create_model, field_validator, model_serializer, model_validator
 
-from hullslam.config.backend import BackendConfig, Isam2Config
+from hullslam.backend import BACKENDS
+from hullslam.config.backend import Isam2Config
 from hullslam.config.base import StrictModel
-from hullslam.config.frontend import FrontendConfig
+from hullslam.frontend import FRONTENDS
 
-SOURCE_NAMES = ("sonar", "wheels", "imu", "depth", "hull_surface")
+# The source switches, in the order a back-end receives a keyframe's constraints.
+SOURCE_NAMES = tuple(name for name, cls in FRONTENDS.items() if cls.switch)
+
+
+def _module_attribute(model: type[StrictModel]) -> type[StrictModel]:
+    """A model made here at import, kept as an attribute of this module so that configs
+    pickle (Dask sends them to other processes)."""
+    globals()[model.__name__] = model
+    return model
 
 
 class DatasetConfig(StrictModel):
-    """Exactly one of a recording folder or a scenario YAML simulated into RUN/recording/.
+    """Exactly one of a recording folder or a scenario YAML to simulate.
 
     Relative paths are resolved against the experiment file's folder. ``overrides``: KEY=VALUE
     changes of the scenario, as ``hullslam simulate --set`` takes them (e.g.
-    ``[sonar.rate_hz=1.25]``), applied before the experiment's ``seed``.
+    ``[sonar.rate_hz=1.25]``), applied before the experiment's ``seed``. ``stream``: a
+    scenario is rendered frame by frame as the run reaches it and never written, so memory
+    and disk stay flat however long the mission (the 1 km lawn-mower at the sonar's 10 Hz);
+    off, it is first written to RUN/recording/ (``hullslam show`` and other runs can read it).
     """
 
     recording: Path | None = None
     scenario: Path | None = None
     overrides: tuple[str, ...] = ()
+    stream: bool = False
 
     @model_validator(mode="after")
     def _exactly_one(self) -> DatasetConfig:
@@ -65,6 +83,9 @@ class DatasetConfig(StrictModel):
                              "scenario YAML to simulate)")
         if self.overrides and self.scenario is None:
             raise ValueError("overrides change a scenario; a recording is read as it is")
+        if self.stream and self.scenario is None:
+            raise ValueError("stream renders a scenario as the run goes; a recording is read "
+                             "as it is")
         bad = [o for o in self.overrides if "=" not in o]
         if bad:
             raise ValueError(f"overrides: '{bad[0]}' is not KEY=VALUE")
@@ -78,32 +99,58 @@ class DatasetConfig(StrictModel):
                                                     ("scenario", self.scenario))})
 
 
-class SourcesConfig(StrictModel):
+class _SourceParameters(StrictModel):
     """Which measurement sources become constraints (null = the back-end's default).
 
-    depth_sigma_m: 1-sigma white noise of a DepthPrior (the simulated sensor: 0.03 m); the
-    sensor's mission offset (up to 0.24 m at 3 sigma) is a state of the iSAM2 graph
-    (``backend.depth_bias``; with it off, raise this to ~0.09 m). depth_lever_m: the depth
-    sensor in the body frame (x, y, z m); null = the recording's robot.yaml (the scenario's when
-    simulated), else the default robot's. hull_height_sigma_m, hull_tilt_sigma_deg:
-    the HullSurfacePrior (body origin on the surface, body z along the normal).
+    depth_sigma_m: 1-sigma white noise of a DepthPrior; null: the recording's sensor
+    specification (robot.yaml ``sensors.depth``: accuracy_fs_pct of full_scale_m; the
+    simulated sensor: 0.03 m). The sensor's mission offset (up to 0.24 m at 3 sigma) is a state
+    of the iSAM2 graph (``backend.depth_bias``; with it off, raise this to ~0.09 m).
+    depth_lever_m: the depth sensor in the body frame (x, y, z m); null = the recording's
+    robot.yaml (the scenario's when simulated), else the default robot's.
+    hull_height_sigma_m, hull_tilt_sigma_deg: the HullSurfacePrior (body origin on the
+    surface, body z along the normal).
     """
 
-    sonar: bool | None = None
-    wheels: bool | None = None
-    imu: bool | None = None
-    depth: bool | None = None
-    hull_surface: bool | None = None
-    depth_sigma_m: float = Field(0.03, gt=0, le=10)
+    depth_sigma_m: float | None = Field(None, gt=0, le=10)
     depth_lever_m: tuple[float, float, float] | None = None
     hull_height_sigma_m: float = Field(0.005, gt=0, le=1)
     hull_tilt_sigma_deg: float = Field(0.5, gt=0, le=45)
 
     @model_validator(mode="after")
-    def _lever_bounded(self) -> SourcesConfig:
+    def _lever_bounded(self) -> _SourceParameters:
         if self.depth_lever_m is not None and max(map(abs, self.depth_lever_m)) > 3.0:
             raise ValueError("depth_lever_m: each component must be within 3 m")
         return self
+
+
+SourcesConfig = _module_attribute(create_model(
+    "SourcesConfig", __base__=_SourceParameters, __module__=__name__,
+    __doc__=_SourceParameters.__doc__,
+    **{name: (bool | None, None) for name in SOURCE_NAMES}))
+
+
+class _FrontendBase(StrictModel):
+    """The front-ends of a run (``hullslam odometry --config`` reads this): a section per
+    front-end with a config (``sonar_odometry``, ...), and the run's thread count."""
+
+    # Threads of OpenCV and of the BLAS (numpy's matrix products) during a run; 0 = the
+    # libraries' own choice (all cores). With more than one thread the order of parallel sums
+    # varies and the registrations differ at the 1e-8 m level with the thread count; at 1 a
+    # run is the same bit for bit in every process.
+    threads: int = Field(1, ge=0, le=256)
+
+
+FrontendConfig = _module_attribute(create_model(
+    "FrontendConfig", __base__=_FrontendBase, __module__=__name__,
+    __doc__=_FrontendBase.__doc__,
+    **{cls.config_key: (cls.Config, cls.Config()) for cls in FRONTENDS.values()
+       if cls.config_key is not None}))
+
+# Every registered back-end's config, discriminated on ``name``.
+BackendConfig = Annotated[functools.reduce(operator.or_, [cls.Config for cls in
+                                                           BACKENDS.values()]),
+                          Field(discriminator="name")]
 
 
 # A back-end's label is the name of its run folder (RUN/runs/LABEL/).
@@ -117,10 +164,8 @@ def _labelled(model: type[StrictModel]) -> type[StrictModel]:
                         label=(str | None, Field(None, max_length=64, pattern=LABEL_PATTERN)))
 
 
-# Every back-end model of the BackendConfig union, with a label; the same discriminator. The
-# models are module attributes, so configs pickle (Dask sends them to other processes).
-_LABELLED = tuple(map(_labelled, get_args(get_args(BackendConfig)[0])))
-globals().update({m.__name__: m for m in _LABELLED})
+# Every back-end model of the BackendConfig union, with a label; the same discriminator.
+_LABELLED = tuple(_module_attribute(_labelled(cls.Config)) for cls in BACKENDS.values())
 LabelledBackendConfig = Annotated[functools.reduce(operator.or_, _LABELLED),
                                   Field(discriminator="name")]
 

@@ -1,0 +1,160 @@
+"""A back-end's run folder (contract in ARCHITECTURE.md): its estimate in the plate frame
+against the ground truth, metrics.json, what its front-ends report, plots and report.html."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hullslam.backend import Backend
+from hullslam.config.base import dump_yaml
+from hullslam.evaluation.metrics import (
+    describe_metric,
+    path_length,
+    peak_memory_mb,
+    timing_summary,
+    trajectory_errors,
+    write_metrics,
+)
+from hullslam.frontend import FrontendSummary
+from hullslam.geometry import se3
+from hullslam.hull.surface import Hull
+from hullslam.io.csvio import write_rows
+from hullslam.io.run import RunWriter, machine_load
+from hullslam.pipeline.config import EvaluationConfig, ExperimentConfig
+from hullslam.pipeline.dataset import Dataset
+from hullslam.pipeline.frames import plate_to_ship, ship_to_plate
+from hullslam.trajectory import Trajectory, write_tum
+from hullslam.types import Metric
+from hullslam.viz.report import ReportSection, write_html_report
+from hullslam.viz.run import plot_error_vs_distance, plot_plate_trajectory, plot_timing_histograms
+
+
+@dataclass(frozen=True)
+class BackendResult:
+    """What a back-end's run folder said: for the summary line and the comparison."""
+
+    label: str
+    backend: str
+    used: tuple[str, ...]  # the sources it took, its own odometry last (as run.json lists them)
+    metrics: dict[str, Metric]
+    n_warnings: int
+    timings_s: dict[str, float]
+
+
+def write_report(path: Path, title: str, metrics: dict[str, Metric], plots: list[Path],
+                 notes: Iterable[str] = ()) -> Path:
+    """report.html: the metrics table (name, value, unit, what it is), the figures (linked
+    relative to the report) and the notes; returns the path."""
+    def cell(value: float | int | None) -> str:
+        if value is None or (isinstance(value, float) and not math.isfinite(value)):
+            return "n/a"
+        return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+    rows = tuple((name, cell(m.value), m.unit, describe_metric(name, m.unit))
+                 for name, m in metrics.items())
+    sections = [ReportSection("metrics", ("metric", "value", "unit", "definition"), rows)]
+    if notes := tuple(notes):
+        sections.append(ReportSection("notes", notes=notes))
+    if plots:
+        sections.append(ReportSection("figures", figures=tuple(plots)))
+    return write_html_report(path, title, sections)
+
+
+def experiment_metrics(est: Trajectory, gt: Trajectory | None, est_wTb: np.ndarray,
+                       gt_wTb: np.ndarray | None, update_ms: np.ndarray, n_warnings: int,
+                       hull: Hull | None, evaluation: EvaluationConfig | None = None
+                       ) -> dict[str, Metric]:
+    """metrics.json of a run: plate-frame errors at the keyframes (alignments, RPE segment
+    and error build-up markers from ``evaluation``), depth and hull-height errors in the ship
+    frame when the hull is known, back-end timing and warnings."""
+    m: dict[str, Metric] = {"n_keyframes": Metric(len(est), ""),
+                            "distance_est_m": Metric(float(path_length(est.position)[-1]), "m")}
+    evaluation = evaluation or EvaluationConfig()
+    if gt is not None:
+        m |= trajectory_errors(est, gt, alignments=evaluation.alignments,
+                               rpe_segment_m=evaluation.rpe_segment_m,
+                               ebu_at_m=evaluation.ebu_at_m)
+    if gt_wTb is not None:
+        depth_err = gt_wTb[:, 2, 3] - est_wTb[:, 2, 3]  # depth = -z
+        m |= {"depth_error_rms_m": Metric(float(np.sqrt(np.mean(depth_err ** 2))), "m"),
+              "depth_error_max_m": Metric(float(np.max(np.abs(depth_err))), "m")}
+    if hull is not None:
+        m["hull_height_max_m"] = Metric(float(np.max(np.abs(est.position[:, 2]))), "m")
+    m |= timing_summary(update_ms, "backend_update_ms")
+    m["backend_warnings"] = Metric(n_warnings, "")
+    return m
+
+
+def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[str, ...],
+                      summaries: Sequence[FrontendSummary], update_ms: np.ndarray,
+                      dataset: Dataset, saved: ExperimentConfig, title: str,
+                      notes: Sequence[str], timings_s: dict[str, float]) -> BackendResult:
+    """Evaluate a finished back-end in the plate frame and write its run folder.
+
+    used: the sources it took (for run.json and the report); summaries: what those front-ends
+    report (metrics, tables such as registrations.csv, event times); update_ms: its update
+    time per keyframe; saved: its config.yaml; timings_s: the stages' times for run.json, to
+    which the evaluation's is added.
+    """
+    t0 = time.perf_counter()
+    est = backend.estimate()
+    rec, hull = dataset.recording, dataset.hull
+    est_plate = (ship_to_plate(rec.hull, hull, est.t_s, est.wTb) if hull is not None else
+                 Trajectory(est.t_s, est.wTb[:, :3, 3], se3.quat_xyzw(est.wTb), "plate"))
+    gt_plate = rec.groundtruth.at(est.t_s) if rec.groundtruth is not None else None
+    gt_ship = (plate_to_ship(rec.hull, hull, gt_plate)
+               if gt_plate is not None and hull is not None else None)
+    warnings = backend.warnings
+    metrics = experiment_metrics(est_plate, gt_plate, est.wTb, gt_ship, update_ms,
+                                 len(warnings), hull, saved.evaluation)
+    for summary in summaries:
+        metrics |= summary.metrics
+    diagnostics = backend.diagnostics()
+    metrics |= diagnostics.metrics
+    metrics["peak_memory_mb"] = Metric(peak_memory_mb(), "MB")
+
+    run.path("config.yaml").write_text(dump_yaml(saved))
+    write_tum(run.path("trajectory_est.tum"), est_plate)
+    if gt_plate is not None:
+        write_tum(run.path("trajectory_gt.tum"), gt_plate)
+    times = {"back-end update": update_ms}
+    for summary in summaries:
+        for name, table in summary.tables.items():
+            write_rows(run.path(name), list(table.header), [list(r) for r in table.rows])
+        times |= {k: v for k, v in summary.times_ms.items() if len(v)}
+    if diagnostics.per_keyframe:
+        columns = {"key": est.keys.astype(float), "t": est.t_s, **diagnostics.per_keyframe}
+        write_rows(run.path("diagnostics.csv"), list(columns),
+                   [[f"{v:.9g}" for v in row] for row in zip(*columns.values(), strict=True)])
+    write_metrics(run.path("metrics.json"), metrics)
+    plots = [plot_plate_trajectory(est_plate, gt_plate, label, run.path("plots/trajectory.png"),
+                                   hull=rec.hull, objects=rec.objects)]
+    if gt_plate is not None:
+        plots.append(plot_error_vs_distance(est_plate, gt_plate, run.path("plots/error.png")))
+    load = machine_load()
+    plots.append(plot_timing_histograms(
+        times, run.path("plots/timing.png"),
+        note=f"load average {load['load_average_1min']} on {load['cpu_count']} CPUs"))
+    write_report(run.path("report.html"), title, metrics, plots,
+                 (f"sources: {', '.join(used)}", *notes))
+    timings_s = {**timings_s, "evaluation": time.perf_counter() - t0}
+    run.write_run_json(seed=dataset.seed, timings_s=timings_s, recording=dataset.where,
+                       sources=list(used), notes=list(notes),
+                       backend_warnings=[str(w) for w in warnings[:200]])
+    return BackendResult(label, saved.backend.name, used, metrics, len(warnings), timings_s)
+
+
+def summary_line(r: BackendResult, n_keyframes: int) -> str:
+    summary = f"{r.backend}, {n_keyframes} keyframes, sources {'+'.join(r.used)}"
+    if "ate_rmse_m" in r.metrics:
+        summary += (f", ATE {r.metrics['ate_rmse_m'].value * 100:.1f} cm RMSE, error build-up "
+                    f"{r.metrics['ebu_final_pct'].value:.2f} %")
+    if r.n_warnings:
+        summary += f", {r.n_warnings} back-end warnings"
+    return summary
