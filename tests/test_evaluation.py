@@ -19,13 +19,13 @@ from hullslam import HullSlamError
 from hullslam.evaluation.metrics import (
     Metric,
     describe_metric,
-    peak_memory_mb,
     read_metrics,
     relative_errors,
     rigid_alignment,
     trajectory_errors,
     write_metrics,
 )
+from hullslam.io.run import peak_memory_mb
 from hullslam.trajectory import Trajectory, planar_quat, read_tum, write_tum
 
 

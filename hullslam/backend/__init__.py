@@ -31,11 +31,11 @@ from hullslam.backend.base import (
 from hullslam.backend.baselines import DeadReckoning, OdometryOnly
 from hullslam.backend.isam2 import Isam2Backend
 from hullslam.config.backend import Isam2Config
-from hullslam.plugins import registry
+from hullslam.plugins import Registry
 
 # Short names (``backend: {name: ...}``) -> implementations: built-ins, then plug-ins.
-BACKENDS: dict[str, type[Backend]] = registry((Isam2Backend, DeadReckoning, OdometryOnly),
-                                              "hullslam.backends")
+BACKENDS: Registry[Backend] = Registry((Isam2Backend, DeadReckoning, OdometryOnly),
+                                       "hullslam.backends")
 
 
 def make_backend(config=None, context: BackendContext | None = None) -> Backend:

@@ -96,8 +96,8 @@ class Backend(Protocol):
 
     ``supports`` lists the constraint types the back-end uses; start-up checks that every
     constraint a configured front-end produces is supported, so nothing is dropped silently.
-    ``Config`` is its config model (a pydantic model whose ``name`` is a Literal of the
-    registry name).
+    ``Config`` is its config model: a ``config.backend.BackendConfigBase`` whose ``name`` is a
+    Literal of the registry name.
     """
 
     name: ClassVar[str]

@@ -340,6 +340,12 @@ class Isam2Backend:
         return int(self._isam.update().getVariablesRelinearized())
 
     @property
+    def linearization_point(self) -> gtsam.Values:
+        """Where iSAM2's factors are linearised (its marginals are those of the graph there);
+        batch mode: the current estimate."""
+        return self._values() if self.config.batch else self._isam.getLinearizationPoint()
+
+    @property
     def graph(self) -> gtsam.NonlinearFactorGraph:
         """Every accepted factor (a copy-free view; do not modify)."""
         return self._graph

@@ -173,7 +173,17 @@ class WheelScaleConfig(StrictModel):
         return self
 
 
-class Isam2Config(StrictModel):
+class BackendConfigBase(StrictModel):
+    """What every back-end's config has (a plug-in's too): its registry ``name`` (a Literal,
+    the discriminator of the experiment's ``backend`` union) and the keyframe policy that picks
+    keyframes among the sonar frames when the sonar odometry does not (the back-ends of one
+    experiment share it)."""
+
+    name: str
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
+class Isam2Config(BackendConfigBase):
     """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
 
     name: Literal["isam2"] = "isam2"
@@ -208,18 +218,16 @@ class Isam2Config(StrictModel):
     imu: ImuFactorConfig = ImuFactorConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
     wheel_scale: WheelScaleConfig = WheelScaleConfig()  # for the "wheels" odometry
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
-class OdometryOnlyConfig(StrictModel):
+class OdometryOnlyConfig(BackendConfigBase):
     """Chain the Odometry constraints of one source from the first pose prior."""
 
     name: Literal["odometry_only"] = "odometry_only"
     source: str = "wheels"
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
-class DeadReckoningConfig(StrictModel):
+class DeadReckoningConfig(BackendConfigBase):
     """The current system (thesis eq. 7-1): min of the three wheel speeds, gyro heading.
 
     Consumes the Odometry constraints of source "dead_reckoning" that
@@ -227,4 +235,3 @@ class DeadReckoningConfig(StrictModel):
     """
 
     name: Literal["dead_reckoning"] = "dead_reckoning"
-    keyframes: KeyframePolicy = KeyframePolicy()

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import re
-import resource
-import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -222,13 +220,6 @@ def timing_summary(time_ms: np.ndarray, prefix: str) -> dict[str, Metric]:
     return {f"{prefix}_median": Metric(float(np.median(t)), "ms"),
             f"{prefix}_p95": Metric(float(np.percentile(t, 95)), "ms"),
             f"{prefix}_max": Metric(float(np.max(t)), "ms")}
-
-
-def peak_memory_mb() -> float:
-    """Peak resident memory of this process so far (ru_maxrss), MB (10^6 bytes)."""
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    # Linux reports KiB, macOS bytes.
-    return float(rss if sys.platform == "darwin" else rss * 1024) / 1e6
 
 
 _DESCRIPTIONS = {

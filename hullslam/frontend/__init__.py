@@ -10,11 +10,11 @@ from hullslam.frontend.imu import ImuFrontend
 from hullslam.frontend.priors import DepthFrontend, HullSurfaceFrontend
 from hullslam.frontend.sonar_odometry import SonarFrontend
 from hullslam.frontend.wheel_odometry import DeadReckoningFrontend, WheelsFrontend
-from hullslam.plugins import registry
+from hullslam.plugins import Registry
 
 # Short names (the ``sources:`` switches) -> front-ends, in the order a back-end receives a
 # keyframe's constraints (after the start prior): built-ins, then plug-ins.
-FRONTENDS: dict[str, type[Frontend]] = registry(
+FRONTENDS: Registry[Frontend] = Registry(
     (SonarFrontend, WheelsFrontend, DeadReckoningFrontend, ImuFrontend, DepthFrontend,
      HullSurfaceFrontend), "hullslam.frontends")
 

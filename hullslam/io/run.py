@@ -11,12 +11,13 @@ from __future__ import annotations
 import json
 import os
 import platform
+import resource
 import subprocess
+import sys
 from importlib import metadata
 from pathlib import Path
 
 from hullslam import __version__
-from hullslam.evaluation.metrics import peak_memory_mb
 from hullslam.io.atomic import AtomicFolder
 
 LIBRARIES = ("numpy", "scipy", "opencv-python-headless", "scikit-image", "gtsam", "pydantic")
@@ -40,6 +41,13 @@ def library_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             versions[name] = "not installed"
     return versions
+
+
+def peak_memory_mb() -> float:
+    """Peak resident memory of this process so far (ru_maxrss), MB (10^6 bytes)."""
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # Linux reports KiB, macOS bytes.
+    return float(rss if sys.platform == "darwin" else rss * 1024) / 1e6
 
 
 def machine_load() -> dict[str, float | int | None]:

@@ -16,7 +16,6 @@ from hullslam.config.base import dump_yaml
 from hullslam.evaluation.metrics import (
     describe_metric,
     path_length,
-    peak_memory_mb,
     timing_summary,
     trajectory_errors,
     write_metrics,
@@ -25,7 +24,7 @@ from hullslam.frontend import FrontendSummary
 from hullslam.geometry import se3
 from hullslam.hull.surface import Hull
 from hullslam.io.csvio import write_rows
-from hullslam.io.run import RunWriter, machine_load
+from hullslam.io.run import RunWriter, machine_load, peak_memory_mb
 from hullslam.pipeline.config import EvaluationConfig, ExperimentConfig
 from hullslam.pipeline.dataset import Dataset
 from hullslam.pipeline.frames import plate_to_ship, ship_to_plate

@@ -18,14 +18,14 @@ from hullslam.backend import make_backend
 from hullslam.config.backend import Isam2Config
 from hullslam.config.base import dump_yaml
 from hullslam.evaluation.compare import compare_runs
-from hullslam.evaluation.metrics import peak_memory_mb, write_metrics
+from hullslam.evaluation.metrics import write_metrics
 from hullslam.evaluation.odometry import odometry_metrics
 from hullslam.frontend import FRONTENDS, Frontend
 from hullslam.frontend.sonar_odometry import registration_table, run_sonar_odometry
 from hullslam.frontend.wheel_odometry import WheelKeyframes, WheelModel
 from hullslam.io.csvio import write_rows
 from hullslam.io.recording import open_recording
-from hullslam.io.run import RunWriter, machine_load
+from hullslam.io.run import RunWriter, machine_load, peak_memory_mb
 from hullslam.pipeline import sources as src
 from hullslam.pipeline.config import SOURCE_NAMES, ExperimentConfig, FrontendConfig
 from hullslam.pipeline.dataset import Dataset, open_dataset
