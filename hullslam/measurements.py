@@ -90,14 +90,17 @@ def series_slice(series: Series, lo: int, hi: int) -> Series:
                            else getattr(series, f.name)[lo:hi] for f in fields(series)})
 
 
+def series_join(parts: Sequence[Series]) -> Series:
+    """The samples of ``parts`` one after the other (the same type: a series, or any
+    dataclass of per-sample columns)."""
+    return type(parts[0])(**{f.name: None if getattr(parts[0], f.name) is None else
+                             np.concatenate([getattr(p, f.name) for p in parts])
+                             for f in fields(parts[0])})
+
+
 def series_concat(a: Series | None, b: Series) -> Series:
-    """The samples of ``a`` followed by those of ``b`` (the same type: a series, or any
-    dataclass of per-sample columns); ``a`` None gives ``b``."""
-    if a is None:
-        return b
-    return type(b)(**{f.name: None if getattr(b, f.name) is None else
-                      np.concatenate([getattr(a, f.name), getattr(b, f.name)])
-                      for f in fields(b)})
+    """The samples of ``a`` followed by those of ``b``; ``a`` None gives ``b``."""
+    return b if a is None else series_join((a, b))
 
 
 def series_forget(series: Series | None, t_s: float) -> Series | None:

@@ -49,6 +49,7 @@ from hullslam.measurements import (
     WheelSeries,
     series_concat,
     series_forget,
+    series_join,
 )
 
 CHI2_GATE_99 = {1: 6.63, 2: 9.21}  # chi-square 99 % quantiles by degrees of freedom
@@ -378,25 +379,43 @@ def select_keyframes(rates: BodyRates, candidate_t: np.ndarray, min_interval_s: 
 
 
 class _StreamedRates:
-    """The fused wheel rates of a stream, fused chunk by chunk (the last good value carried
-    across chunks, so they equal ``fuse_wheels`` of the whole series) and forgotten before a
-    time."""
+    """The fused wheel rates of a stream, fused as they are read (the last good value carried
+    from one fusion to the next, so they equal ``fuse_wheels`` of the whole series) and
+    forgotten before a time."""
 
     def __init__(self, model: WheelModel) -> None:
         self.model = model
-        self.rates: BodyRates | None = None
+        self._rates: BodyRates | None = None
         self._held: np.ndarray | None = None
+        self._pending: list[WheelSeries] = []
+        self.t_last: float | None = None  # time of the last sample fused
 
-    def push(self, chunk: WheelSeries) -> BodyRates:
+    def push(self, chunk: WheelSeries) -> None:
+        self._pending.append(chunk)
+
+    def fuse(self) -> BodyRates | None:
+        """The rates of the samples pushed since the last call (None: none), now part of
+        ``rates``."""
+        if not self._pending:
+            return None
+        chunk = self._pending[0] if len(self._pending) == 1 else series_join(self._pending)
+        self._pending.clear()
         rates = fuse_wheels(chunk, self.model, self._held)
         if rates.good.any():
             last = int(np.flatnonzero(rates.good)[-1])
             self._held = np.array([rates.v[last], rates.w[last]])
-        self.rates = series_concat(self.rates, rates)
+        self._rates = series_concat(self._rates, rates)
+        if len(rates.t):
+            self.t_last = float(rates.t[-1])
         return rates
 
+    @property
+    def rates(self) -> BodyRates | None:
+        self.fuse()
+        return self._rates
+
     def forget(self, t_s: float) -> None:
-        self.rates = series_forget(self.rates, t_s)
+        self._rates = series_forget(self.rates, t_s)
 
     def increment(self, t0_s: float, t1_s: float) -> PlanarIncrement:
         """``integrate`` over [t0_s, t1_s]; no motion (and no covariance) before any sample."""
@@ -499,12 +518,16 @@ class WheelKeyframes:
         self._chosen: tuple[float, float, float] | None = None  # t, distance, turn
 
     def push(self, m: Measurement) -> None:
-        if not isinstance(m, WheelSeries):
+        if isinstance(m, WheelSeries):
+            self._rates.push(m)
+
+    def _accumulate(self) -> None:
+        """Distance and turn at the samples fused since the last call."""
+        t_prev = self._rates.t_last
+        r = self._rates.fuse()
+        if r is None:
             return
-        prev = self._rates.rates
-        r = self._rates.push(m)
-        t_prev = prev.t[-1] if prev is not None and len(prev.t) else (r.t[0] if len(r.t) else 0.0)
-        dt = np.diff(r.t, prepend=t_prev)
+        dt = np.diff(r.t, prepend=r.t[0] if t_prev is None else t_prev)
         base = (0.0, 0.0) if self._cum is None else (self._cum[0][-1], self._cum[1][-1])
         dist = base[0] + np.cumsum(np.abs(r.v) * dt)
         turn = base[1] + np.cumsum(r.w * dt)
@@ -513,6 +536,7 @@ class WheelKeyframes:
 
     def is_keyframe(self, frame: SonarFrame) -> bool:
         """Whether ``frame`` becomes the next keyframe (the first frame always does)."""
+        self._accumulate()
         rates = self._rates.rates
         if rates is None or self._cum is None:
             raise HullSlamError("keyframes: no wheel sample before the sonar frame at "
