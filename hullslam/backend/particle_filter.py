@@ -191,8 +191,7 @@ def fuse(deltas: Sequence[np.ndarray], infos: Sequence[np.ndarray]
     shared) with information (3, 3) each (may be singular), the total information and the
     residual cost sum (d - mean)^T I (d - mean) (...)."""
     info = np.sum(infos, axis=0)
-    mean = np.sum([d @ a for d, a in zip(deltas, infos, strict=True)], axis=0) \
-        @ np.linalg.pinv(info)
+    mean = sum(d @ a for d, a in zip(deltas, infos, strict=True)) @ np.linalg.pinv(info)
     cost = sum(np.einsum("...i,ij,...j->...", d - mean, a, d - mean)
                for d, a in zip(deltas, infos, strict=True))
     return mean, info, np.asarray(cost)

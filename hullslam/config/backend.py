@@ -1,12 +1,13 @@
 """Back-end configs: a discriminated union on ``name`` (``backend: {name: isam2, ...}``).
 
 Every model is strict (unknown keys are errors) and bounded. ``make_backend`` in
-``hullslam.backend`` turns one of these into a running back-end.
+``hullslam.backend`` turns one of these into a running back-end; the experiment's
+``BackendConfig`` union of every registered back-end's model is in ``hullslam.pipeline.config``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -172,7 +173,17 @@ class WheelScaleConfig(StrictModel):
         return self
 
 
-class Isam2Config(StrictModel):
+class BackendConfigBase(StrictModel):
+    """What every back-end's config has (a plug-in's too): its registry ``name`` (a Literal,
+    the discriminator of the experiment's ``backend`` union) and the keyframe policy that picks
+    keyframes among the sonar frames when the sonar odometry does not (the back-ends of one
+    experiment share it)."""
+
+    name: str
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
+class Isam2Config(BackendConfigBase):
     """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
 
     name: Literal["isam2"] = "isam2"
@@ -207,18 +218,16 @@ class Isam2Config(StrictModel):
     imu: ImuFactorConfig = ImuFactorConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
     wheel_scale: WheelScaleConfig = WheelScaleConfig()  # for the "wheels" odometry
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
-class OdometryOnlyConfig(StrictModel):
+class OdometryOnlyConfig(BackendConfigBase):
     """Chain the Odometry constraints of one source from the first pose prior."""
 
     name: Literal["odometry_only"] = "odometry_only"
     source: str = "wheels"
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
-class DeadReckoningConfig(StrictModel):
+class DeadReckoningConfig(BackendConfigBase):
     """The current system (thesis eq. 7-1): min of the three wheel speeds, gyro heading.
 
     Consumes the Odometry constraints of source "dead_reckoning" that
@@ -226,7 +235,6 @@ class DeadReckoningConfig(StrictModel):
     """
 
     name: Literal["dead_reckoning"] = "dead_reckoning"
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
 class FilterImuConfig(StrictModel):
@@ -243,7 +251,7 @@ class FilterImuConfig(StrictModel):
     max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
 
 
-class ParticleFilterConfig(StrictModel):
+class ParticleFilterConfig(BackendConfigBase):
     """Rao-Blackwellised particle filter (FastSLAM) on the hull chart; see
     ``hullslam.backend.particle_filter`` for the model.
 
@@ -285,10 +293,3 @@ class ParticleFilterConfig(StrictModel):
     imu: FilterImuConfig = FilterImuConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
     wheel_scale: WheelScaleConfig = WheelScaleConfig()  # per particle, for the "wheels"
-    keyframes: KeyframePolicy = KeyframePolicy()
-
-
-BackendConfig = Annotated[
-    Isam2Config | OdometryOnlyConfig | DeadReckoningConfig | ParticleFilterConfig,
-    Field(discriminator="name"),
-]
