@@ -25,6 +25,7 @@ from hullslam.backend.base import (
     BackendWarning,
     Diagnostics,
     Estimate,
+    FilteredPoses,
     SourceUse,
     check_supported,
 )
@@ -47,4 +48,4 @@ def make_backend(config=None, context: BackendContext | None = None) -> Backend:
 
 
 __all__ = ["BACKENDS", "Backend", "BackendContext", "BackendWarning", "Diagnostics",
-           "Estimate", "SourceUse", "check_supported", "make_backend"]
+           "Estimate", "FilteredPoses", "SourceUse", "check_supported", "make_backend"]

@@ -21,13 +21,15 @@ class Estimate:
     """A back-end's current estimate.
 
     keys: (K,) keyframe keys in time order; t_s: (K,) s; wTb: (K, 4, 4) body poses in the world
-    frame; landmarks: landmark id -> position (3,) in the world frame.
+    frame; landmarks: landmark id -> position (3,) in the world frame; landmark_cov: id ->
+    its covariance (3, 3) in m^2 in the world frame, for the landmarks a back-end gives one.
     """
 
     keys: np.ndarray
     t_s: np.ndarray
     wTb: np.ndarray
     landmarks: dict[str, np.ndarray] = field(default_factory=dict)
+    landmark_cov: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -72,10 +74,26 @@ class Diagnostics:
     metrics: scalars for metrics.json (an estimated sensor offset, a particle filter's mean
     effective sample size, ...). per_keyframe: series of one value per added keyframe, in key
     order, written to diagnostics.csv (relinearised variables, effective sample size, ...).
+    estimates: other estimates than ``estimate()`` by name (a particle filter's best particle:
+    "best"), each written as trajectory_NAME.tum. filtered: each keyframe's pose as the
+    back-end held it when the keyframe was added (a filter's, before any later measurement),
+    whose NEES against the truth joins diagnostics.csv.
     """
 
     metrics: dict[str, Metric] = field(default_factory=dict)
     per_keyframe: dict[str, np.ndarray] = field(default_factory=dict)
+    estimates: dict[str, Estimate] = field(default_factory=dict)
+    filtered: FilteredPoses | None = None
+
+
+@dataclass(frozen=True)
+class FilteredPoses:
+    """Keyframe poses as they were estimated when each keyframe was added, in key order:
+    wTb (K, 4, 4) in the world frame and their covariances cov (K, 6, 6) in the body frame,
+    GTSAM's tangent order (rotation first)."""
+
+    wTb: np.ndarray
+    cov: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,7 @@ from hullslam.backend.base import (
     BackendWarning,
     Diagnostics,
     Estimate,
+    FilteredPoses,
     SourceUse,
     describe,
     invalid_reason,
@@ -164,7 +165,8 @@ class _Motion:
 class _Stats:
     ess: list[float] = field(default_factory=list)
     resampled: list[float] = field(default_factory=list)
-    sigma: list[np.ndarray] = field(default_factory=list)
+    mean: list[np.ndarray] = field(default_factory=list)  # (3,) the cloud's chart mean
+    cov: list[np.ndarray] = field(default_factory=list)  # (3, 3) and its covariance
     odometry_rejected: list[float] = field(default_factory=list)
     landmark_outliers: list[float] = field(default_factory=list)
 
@@ -395,7 +397,8 @@ class ParticleFilter:
             paths = self._paths()
             w = np.exp(self.logw)
             x = np.stack([_mean_state(p, w) for p in paths]) if paths else np.zeros((0, 3))
-            self._cache["mean"] = self._as_estimate(x, self._landmark_means(False))
+            self._cache["mean"] = self._as_estimate(x, self._landmark_means(False),
+                                                    self.landmark_covariances(False))
         return self._cache["mean"]
 
     def best_estimate(self) -> Estimate:
@@ -405,7 +408,8 @@ class ParticleFilter:
             n = int(np.argmax(self.path_loglik))
             paths = self._paths()
             x = np.stack([p[n] for p in paths]) if paths else np.zeros((0, 3))
-            self._cache["best"] = self._as_estimate(x, self._landmark_means(True))
+            self._cache["best"] = self._as_estimate(x, self._landmark_means(True),
+                                                    self.landmark_covariances(True))
         return self._cache["best"]
 
     def marginal_covariance(self, key: int) -> np.ndarray:
@@ -415,18 +419,17 @@ class ParticleFilter:
         x = self._states_at(key)
         w = np.exp(self.logw)
         mean = _mean_state(x, w)
-        C = _cloud_cov(x, w, mean) + level.kernel
-        J = self._require_chart().twist_jacobian(mean)
-        cov = J @ C @ J.T
-        tilt_x, tilt_y, height = self.surface_sigmas
-        cov[0, 0] += tilt_x ** 2
-        cov[1, 1] += tilt_y ** 2
-        cov[5, 5] += height ** 2
-        return 0.5 * (cov + cov.T)
+        return self._pose_cov(mean, _cloud_cov(x, w, mean) + level.kernel)
 
     def diagnostics(self) -> Diagnostics:
+        """Per keyframe: the effective sample size before resampling, whether it resampled,
+        the cloud's spread in the chart (1 sigma), the odometry left out and the landmark
+        outliers; ``estimates["best"]`` is ``best_estimate()``; ``filtered`` the weighted mean
+        pose of the cloud when each keyframe was added and the cloud's covariance then (that
+        of ``pose_covariance``, the one a gate would use)."""
         s = self._stats
-        sigma = np.array(s.sigma).reshape(-1, 3)
+        cov3 = np.array(s.cov).reshape(-1, 3, 3)
+        sigma = np.sqrt(np.diagonal(cov3, axis1=1, axis2=2))
         per_keyframe = {"ess": np.array(s.ess), "resampled": np.array(s.resampled),
                         "sigma_s_m": sigma[:, 0], "sigma_g_m": sigma[:, 1],
                         "sigma_heading_deg": np.rad2deg(sigma[:, 2]),
@@ -446,7 +449,33 @@ class ParticleFilter:
             metrics["depth_offset_est_m"] = Metric(float(w @ self.bias_mu), "m")
         if self._wheel_t is not None:  # iSAM2's name: the final creep (its mean is over time)
             metrics["wheel_scale_est_final_pct"] = Metric(100.0 * float(w @ self.wheel_s), "%")
-        return Diagnostics(metrics, per_keyframe)
+        filtered = None
+        if s.mean:
+            mean = np.array(s.mean)
+            filtered = FilteredPoses(_poses(self._require_chart(), mean),
+                                     np.stack([self._pose_cov(m, c)
+                                               for m, c in zip(mean, cov3, strict=True)]))
+        return Diagnostics(metrics, per_keyframe,
+                           {"best": self.best_estimate()} if self._levels else {}, filtered)
+
+    def pose_covariance(self) -> np.ndarray:
+        """The current cloud's pose covariance (6, 6) in the body frame at its weighted mean
+        (GTSAM's tangent order): the spread of the particles' newest states, the covariance a
+        gate on the next measurement would use."""
+        w = np.exp(self.logw)
+        mean = _mean_state(self.x, w)
+        return self._pose_cov(mean, _cloud_cov(self.x, w, mean))
+
+    def _pose_cov(self, mean: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """A chart covariance C (3, 3) at chart state ``mean`` (3,) as a Pose3 covariance
+        (6, 6), the out-of-surface sigmas added."""
+        J = self._require_chart().twist_jacobian(mean)
+        cov = J @ C @ J.T
+        tilt_x, tilt_y, height = self.surface_sigmas
+        cov[0, 0] += tilt_x ** 2
+        cov[1, 1] += tilt_y ** 2
+        cov[5, 5] += height ** 2
+        return 0.5 * (cov + cov.T)
 
     # --- extras ------------------------------------------------------------------------------
     def landmark_covariances(self, best: bool = False) -> dict[str, np.ndarray]:
@@ -965,7 +994,8 @@ class ParticleFilter:
         logw -= _logsumexp(logw)
         w = np.exp(logw)
         ess = 1.0 / float(np.sum(w ** 2))
-        sigma = np.sqrt(np.diag(_cloud_cov(self.x, w, _mean_state(self.x, w))))
+        mean = _mean_state(self.x, w)
+        cov = _cloud_cov(self.x, w, mean)
         resampled = ess < self.config.resample_ess_frac * self.n
         if resampled:
             idx = systematic_resample(w, self.rng)
@@ -983,11 +1013,12 @@ class ParticleFilter:
         if new_level:
             s.ess.append(ess)
             s.resampled.append(float(resampled))
-            s.sigma.append(sigma)
+            s.mean.append(mean)
+            s.cov.append(cov)
         else:
             s.ess[-1] = min(s.ess[-1], ess)
             s.resampled[-1] = max(s.resampled[-1], float(resampled))
-            s.sigma[-1] = sigma
+            s.mean[-1], s.cov[-1] = mean, cov
 
     def _index_at(self, level: int, steps: int = 0, particle: np.ndarray | None = None
                   ) -> np.ndarray:
@@ -1048,11 +1079,12 @@ class ParticleFilter:
             out[lid] = chart.lift_points((wj / wj.sum()) @ self.lm_mu[:, j])
         return out
 
-    def _as_estimate(self, x: np.ndarray, landmarks: dict[str, np.ndarray]) -> Estimate:
+    def _as_estimate(self, x: np.ndarray, landmarks: dict[str, np.ndarray],
+                     landmark_cov: dict[str, np.ndarray]) -> Estimate:
         keys = np.array([lv.key for lv in self._levels], dtype=int)
         t = np.array([lv.t_s for lv in self._levels])
         wTb = _poses(self.chart, x) if len(x) else np.zeros((0, 4, 4))
-        return Estimate(keys, t, wTb, landmarks)
+        return Estimate(keys, t, wTb, landmarks, landmark_cov)
 
     def _require_chart(self) -> HullChart | PlaneChart:
         if self.chart is None:

@@ -177,10 +177,15 @@ class EvaluationConfig(StrictModel):
     alignments: extra ATEs after a rigid least-squares fit, no scale (``se2``: about the plate
     z; ``se3``: 3-D, as ``evo_ape -a``). rpe_segment_m: the true path length of the RPE
     segments. ebu_at_m: distance markers for the error build-up (the thesis weld-line table
-    reports midway and final; e.g. ``[15, 30]``).
+    reports midway and final; e.g. ``[15, 30]``). nees: the NEES of every keyframe's marginal
+    covariance at the end of the run against the truth (diagnostics.csv column ``nees``,
+    metrics ``nees_*``; one marginal per keyframe, which costs iSAM2 a few ms each). A back-end
+    that reports its poses as filtered when added (the particle filter) gets ``nees_filtered``
+    whenever there is a truth.
     """
 
     alignments: tuple[Literal["se2", "se3"], ...] = ()
+    nees: bool = False
     rpe_segment_m: float = Field(1.0, gt=0, le=1000)
     ebu_at_m: tuple[float, ...] = ()
 

@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hullslam.backend import Backend
+from hullslam.backend import Backend, Estimate
 from hullslam.config.base import dump_yaml
+from hullslam.evaluation.estimates import nees_metrics, pose_nees, write_landmarks_csv
 from hullslam.evaluation.metrics import (
     describe_metric,
     path_length,
@@ -104,11 +105,18 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
     t0 = time.perf_counter()
     est = backend.estimate()
     rec, hull = dataset.recording, dataset.hull
-    est_plate = (ship_to_plate(rec.hull, hull, est.t_s, est.wTb) if hull is not None else
-                 Trajectory(est.t_s, est.wTb[:, :3, 3], se3.quat_xyzw(est.wTb), "plate"))
+
+    def in_plate(e: Estimate) -> Trajectory:
+        return (ship_to_plate(rec.hull, hull, e.t_s, e.wTb) if hull is not None else
+                Trajectory(e.t_s, e.wTb[:, :3, 3], se3.quat_xyzw(e.wTb), "plate"))
+
+    est_plate = in_plate(est)
     gt_plate = rec.groundtruth.at(est.t_s) if rec.groundtruth is not None else None
     gt_ship = (plate_to_ship(rec.hull, hull, gt_plate)
                if gt_plate is not None and hull is not None else None)
+    # The truth in the back-end's world frame (the ship frame with the hull, else the plate).
+    gt_world = gt_ship if hull is not None or gt_plate is None else \
+        se3.from_quat(gt_plate.position, gt_plate.quat)
     warnings = backend.warnings
     metrics = experiment_metrics(est_plate, gt_plate, est.wTb, gt_ship, update_ms,
                                  len(warnings), hull, saved.evaluation)
@@ -116,10 +124,23 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
         metrics |= summary.metrics
     diagnostics = backend.diagnostics()
     metrics |= diagnostics.metrics
+    per_keyframe = dict(diagnostics.per_keyframe)
+    if gt_world is not None and diagnostics.filtered is not None:
+        nees = pose_nees(diagnostics.filtered.wTb, gt_world, diagnostics.filtered.cov)
+        per_keyframe["nees_filtered"] = nees
+        metrics |= nees_metrics(nees, prefix="nees_filtered")
+    if gt_world is not None and saved.evaluation.nees:
+        cov = np.stack([backend.marginal_covariance(int(k)) for k in est.keys])
+        per_keyframe["nees"] = nees = pose_nees(est.wTb, gt_world, cov)
+        metrics |= nees_metrics(nees)
     metrics["peak_memory_mb"] = Metric(peak_memory_mb(), "MB")
 
     run.path("config.yaml").write_text(dump_yaml(saved))
     write_tum(run.path("trajectory_est.tum"), est_plate)
+    for name, other in diagnostics.estimates.items():
+        write_tum(run.path(f"trajectory_{name}.tum"), in_plate(other))
+    if est.landmarks:
+        write_landmarks_csv(run.path("landmarks.csv"), est.landmarks, est.landmark_cov)
     if gt_plate is not None:
         write_tum(run.path("trajectory_gt.tum"), gt_plate)
     times = {"back-end update": update_ms}
@@ -127,8 +148,8 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
         for name, table in summary.tables.items():
             write_rows(run.path(name), list(table.header), [list(r) for r in table.rows])
         times |= {k: v for k, v in summary.times_ms.items() if len(v)}
-    if diagnostics.per_keyframe:
-        columns = {"key": est.keys.astype(float), "t": est.t_s, **diagnostics.per_keyframe}
+    if per_keyframe:
+        columns = {"key": est.keys.astype(float), "t": est.t_s, **per_keyframe}
         write_rows(run.path("diagnostics.csv"), list(columns),
                    [[f"{v:.9g}" for v in row] for row in zip(*columns.values(), strict=True)])
     write_metrics(run.path("metrics.json"), metrics)
