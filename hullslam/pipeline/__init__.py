@@ -1,23 +1,21 @@
 """Runs: a dataset -> the online loop of front-ends and back-ends -> evaluation -> a run folder.
 
-The staged API, each step usable on its own from Python::
-
-    config = load_config(ExperimentConfig, "configs/experiments/quickstart_isam2.yaml")
-    members = sources.members(config)                       # start-up checks, no data read
-    dataset = open_dataset(config.dataset, config.sources, config.seed)   # folder or stream
-    frontends = {"wheels": WheelsFrontend.create(None, dataset.frontend_context(config.sources))}
-    events = keyframe_events(dataset.recording, frontends, EveryNthFrame(3))  # a generator
-    run = BackendRun("isam2", make_backend(config.backend, dataset.backend_context(rng)),
-                     ("wheels",))
-    run_backends(events, [run], dataset.start_prior)       # online: each keyframe as it comes
-    run.backend.estimate()
-
-``run_experiment`` (``hullslam run``) and ``run_odometry`` (``hullslam odometry``) put these
-together and write the run folders (``output.write_backend_run``).
+The staged API, each step usable on its own (docs/architecture.md has runnable examples):
+``sources.members`` (start-up checks, no data read), ``open_dataset`` (a recording folder, or
+a scenario written or streamed), ``keyframe_events`` (the front-ends over the stream, a
+generator of KeyframeEvents), ``run_backends`` (each event into every back-end as it comes,
+and the estimate back to the stages), ``write_backend_run`` (evaluation and the run folder).
+``run_experiment`` (``hullslam run``) and ``run_odometry`` (``hullslam odometry``) put them
+together.
 """
 
 from hullslam.pipeline import sources
-from hullslam.pipeline.config import DatasetConfig, ExperimentConfig, FrontendConfig
+from hullslam.pipeline.config import (
+    DatasetConfig,
+    ExperimentConfig,
+    FrontendConfig,
+    SourcesConfig,
+)
 from hullslam.pipeline.dataset import Dataset, open_dataset
 from hullslam.pipeline.frames import plate_to_ship, ship_to_plate
 from hullslam.pipeline.loop import (
@@ -34,7 +32,7 @@ from hullslam.pipeline.run import keyframer, run_experiment, run_odometry, threa
 from hullslam.pipeline.sources import check_experiment
 
 __all__ = ["BackendRun", "Dataset", "DatasetConfig", "EveryNthFrame", "ExperimentConfig",
-           "FrontendConfig", "KeyframeEvent", "Progress", "check_experiment",
+           "FrontendConfig", "KeyframeEvent", "Progress", "SourcesConfig", "check_experiment",
            "experiment_metrics", "keyframe_events", "keyframer", "open_dataset",
            "plate_to_ship", "register_images", "run_backends", "run_experiment", "run_odometry",
            "ship_to_plate", "sources", "threads", "write_backend_run", "write_report"]
