@@ -217,3 +217,46 @@ def config_dump(section: str | None) -> None:
     else:
         model = section_of(ScenarioConfig(), section)
     click.echo(dump_yaml(model), nl=False)
+
+
+# --- import / export: real recordings in, ROS bags out ------------------------------------------
+@main.command("import")
+@click.argument("kind")
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Recording folder to write (must not exist or be empty).")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Import YAML: topics, frames, sonar mount (examples in configs/import/).")
+@click.pass_context
+def import_(ctx: click.Context, kind: str, source: Path, out: Path,
+            config_path: Path | None) -> None:
+    """Import SOURCE into a recording folder. KIND: rosbag (ROS 1 .bag or ROS 2 folder),
+    oculus (Oculus raw ping file), images (folder of polar images + times.csv + sonar.yaml),
+    or an installed plug-in's name (entry points ``hullslam.importers``)."""
+    from hullslam.io.importers import import_recording
+
+    summary = import_recording(kind, source, out, config_path,
+                               progress=_progress(ctx.obj["quiet"]))
+    for note in summary.notes:
+        click.echo(f"note: {note}", err=True)
+    click.echo(f"wrote {out}: {summary}")
+
+
+@main.group()
+def export() -> None:
+    """Write a recording in other formats."""
+
+
+@export.command("rosbag")
+@click.argument("recording", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path),
+              help="Bag to write: a folder (ROS 2) or a .bag file (ROS 1); must not exist.")
+@click.option("--ros1/--ros2", default=False, show_default=True, help="Bag format.")
+@click.pass_context
+def export_rosbag(ctx: click.Context, recording: Path, out: Path, ros1: bool) -> None:
+    """RECORDING as a bag of standard messages (topics in ``hullslam.io.rosbag_export``);
+    ``hullslam import rosbag`` reads it back with no import YAML."""
+    from hullslam.io.rosbag_export import export_rosbag as export_bag
+
+    summary = export_bag(recording, out, ros1=ros1, progress=_progress(ctx.obj["quiet"]))
+    click.echo(f"wrote {out}: {summary}")
