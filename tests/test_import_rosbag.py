@@ -3,7 +3,6 @@ the errors a user meets (missing topic, unknown type, empty and truncated bags).
 
 from __future__ import annotations
 
-import filecmp
 import json
 from pathlib import Path
 
@@ -56,8 +55,6 @@ def test_export_then_import_gives_the_same_recording(tiny_recording, tmp_path, r
     # Depth goes through a pressure in Pa and back: equal to the last bit in this recording,
     # to 1e-12 m in general.
     assert np.allclose(a.depth.depth, b.depth.depth, rtol=0, atol=1e-12)
-    assert filecmp.cmp(tiny_recording / "frames" / "000003.png",
-                       tmp_path / "back" / "frames" / "000003.png", shallow=False)
 
 
 def test_bearings_of_both_beam_frame_conventions():

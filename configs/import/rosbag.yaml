@@ -12,6 +12,7 @@ sonar:
   time_offset_s: 0.0     # added to the stamps
   on_geometry_change: resample   # range/beam table changed mid-bag: resample, or refuse
   gap_factor: 1.5        # gaps > 1.5 x the median period are reported
+  png_compression: 0     # frame PNGs stored (fastest); 1-9: smaller, ~3x slower to write
   mount:                 # what no ping carries (m, deg): here the simulated robot's
     tilt_deg: 10.0
     elevation_width_deg: 20.0

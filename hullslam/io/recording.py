@@ -278,12 +278,18 @@ def write_poses(path: Path, trajectory: Trajectory) -> None:
 
 
 class RecordingWriter(AtomicFolder):
-    """Writes a recording folder; it appears only on :meth:`commit` (see AtomicFolder)."""
+    """Writes a recording folder; it appears only on :meth:`commit` (see AtomicFolder).
 
-    def __init__(self, out: Path | str, geometry: SonarGeometry, rate_hz: float | None = None):
+    ``png_compression`` is the zlib level of the frame PNGs (0 stores them uncompressed: about
+    3x faster to write, and 1.35x larger for real sonar frames than level 1).
+    """
+
+    def __init__(self, out: Path | str, geometry: SonarGeometry, rate_hz: float | None = None,
+                 png_compression: int = 1):
         super().__init__(out)
         (self.tmp / "frames").mkdir()
         self.geometry = geometry
+        self._png = [cv2.IMWRITE_PNG_COMPRESSION, int(png_compression)]
         self._index: list[int] = []
         self._t: list[float] = []
         sonar = SonarFile.from_geometry(geometry, rate_hz)
@@ -300,8 +306,7 @@ class RecordingWriter(AtomicFolder):
         if self._t and t <= self._t[-1]:
             raise ValueError(f"frame time {t} does not increase")
         k = len(self._index)
-        cv2.imwrite(str(self.tmp / "frames" / FRAME_NAME.format(k)), image,
-                    [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        cv2.imwrite(str(self.tmp / "frames" / FRAME_NAME.format(k)), image, self._png)
         self._index.append(k)
         self._t.append(float(t))
 

@@ -18,7 +18,9 @@ Real data does what the simulator does not, and the builder deals with it in one
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Protocol, TypeVar
@@ -43,6 +45,8 @@ Progress = Callable[[Iterable[T], int, str], Iterator[T]]
 _UNIFORM_RTOL = 1e-4
 # Geometry values read from float32 messages are rounded to this many decimals (um, udeg).
 _DECIMALS = 6
+# Frames waiting for the writer thread at most (it encodes PNGs while the reader decodes).
+_QUEUED_FRAMES = 8
 
 
 def no_progress(iterable: Iterable[T], total: int, label: str) -> Iterator[T]:
@@ -68,6 +72,9 @@ class SonarSettings(StrictModel):
     time_offset_s: float = 0.0  # added to every ping's stamp
     on_geometry_change: Literal["resample", "refuse"] = "resample"
     gap_factor: float = Field(1.5, gt=1.0)  # gaps > gap_factor x median period are noted
+    # zlib level of the frame PNGs: 0 (stored) keeps an import > 20x faster than real time for
+    # a 10 Hz sonar (benchmarks/import); 1-9 make smaller files, each ~3x slower to write.
+    png_compression: int = Field(0, ge=0, le=9)
 
 
 @dataclass(frozen=True)
@@ -248,13 +255,21 @@ class RecordingBuilder:
     _series: dict[str, Callable[[_Writer], None]] = field(default_factory=dict)
     _counts: dict[str, int] = field(default_factory=dict)
     _frame_t: list[float] = field(default_factory=list)
+    # One writer thread: PNG encoding (which releases the GIL) runs beside the decoding.
+    _pool: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(max_workers=1))
+    _queued: deque[Future] = field(default_factory=deque)
 
     def __enter__(self) -> RecordingBuilder:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
         if self._writer is not None:
             self._writer.__exit__(exc_type, exc, tb)
+
+    def _drain(self, keep: int = 0) -> None:
+        while len(self._queued) > keep:
+            self._queued.popleft().result()  # re-raises the writer's error, if any
 
     def add_ping(self, ping: Ping) -> None:
         """Append a ping (times relative to the recording's origin, strictly increasing)."""
@@ -281,7 +296,8 @@ class RecordingBuilder:
                                 f"previous ping is at {self._frame_t[-1]:.6f} s)")
         if ping.gain is not None:
             self._gains.append(ping.gain)
-        self._writer.add_frame(ping.t_s, image)
+        self._queued.append(self._pool.submit(self._writer.add_frame, ping.t_s, image))
+        self._drain(keep=_QUEUED_FRAMES)
         self._frame_t.append(ping.t_s)
 
     def _start(self, ping: Ping) -> None:
@@ -302,7 +318,8 @@ class RecordingBuilder:
                 and np.allclose(ping.bearings_deg, np.rad2deg(self.geometry.bearings_rad),
                                 rtol=0, atol=1e-4)):
             self._resample = _Resampler(self.geometry)
-        self._writer = _Writer(self.out, self.geometry)
+        self._writer = _Writer(self.out, self.geometry,
+                               png_compression=self.sonar.png_compression)
 
     def _geometry_changed(self, ping: Ping) -> None:
         first = self._first
@@ -358,6 +375,7 @@ class RecordingBuilder:
         if self._writer is None:
             raise HullSlamError(f"{self.source}: no sonar pings to import")
         assert self.geometry is not None
+        self._drain()
         writer = self._writer
         frame_t = np.asarray(self._frame_t)
         note = gap_note("sonar", frame_t, self.sonar.gap_factor)
