@@ -327,3 +327,74 @@ def test_export_stamps_start_at_the_epoch(tiny_recording, tmp_path):
     export_rosbag(tiny_recording, tmp_path / "b")
     with AnyReader([tmp_path / "b"]) as reader:
         assert reader.start_time == EPOCH_NS
+
+
+def test_odometry_wheels_float_depth_and_imu_orientation(tmp_path):
+    """nav_msgs/Odometry as the tricycle's wheels (consistent with wheel_odometry's model),
+    std_msgs/Float64 depth (bag times), an IMU orientation turned into the body frame."""
+    m = Messages(False)
+    t0 = 1_600_000_000 * 10**9
+    items = []
+    for k in range(5):
+        t = t0 + k * 100_000_000
+        image = np.full((N_RANGES, N_BEAMS), 10, np.uint8)
+        items.append(("/sonar", "marine_acoustic_msgs/msg/ProjectedSonarImage", t,
+                      _sonar(m, t, image)))
+        twist = m.t["geometry_msgs/msg/Twist"](linear=m.vector(0.1, 0, 0),
+                                               angular=m.vector(0, 0, 0.05))
+        odom = m.t["nav_msgs/msg/Odometry"](
+            header=m.header(t, "odom"), child_frame_id="base_link",
+            pose=m.t["geometry_msgs/msg/PoseWithCovariance"](
+                pose=m.t["geometry_msgs/msg/Pose"](
+                    position=m.t["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                    orientation=m.quat(np.array([0, 0, 0, 1.0]))), covariance=np.zeros(36)),
+            twist=m.t["geometry_msgs/msg/TwistWithCovariance"](twist=twist,
+                                                               covariance=np.zeros(36)))
+        items.append(("/odom", "nav_msgs/msg/Odometry", t, odom))
+        items.append(("/depth", "std_msgs/msg/Float64", t + 50_000_000,
+                      m.t["std_msgs/msg/Float64"](data=2.5 + 0.01 * k)))
+        q = np.array([0.0, 0.0, np.sin(0.15), np.cos(0.15)])  # yaw 0.3 rad of the IMU
+        items.append(("/imu", "sensor_msgs/msg/Imu", t, m.t["sensor_msgs/msg/Imu"](
+            header=m.header(t, "imu"), orientation=m.quat(q), orientation_covariance=np.zeros(9),
+            angular_velocity=m.vector(0, 0, 0.05), angular_velocity_covariance=np.zeros(9),
+            linear_acceleration=m.vector(0, 0, 9.8), linear_acceleration_covariance=np.zeros(9))))
+    _write_bag(tmp_path / "odom", False, items)
+    config = {"wheels": {"topic": "/odom", "arm_m": 0.8, "track_m": 0.9, "wheel_radius_m": 0.1},
+              "depth": {"topic": "/depth"}, "imu": {"rpy_deg": [180.0, 0.0, 0.0]},
+              "groundtruth": None}
+    import_recording("rosbag", tmp_path / "odom", tmp_path / "rec", _config(tmp_path, config))
+    rec = open_recording(tmp_path / "rec")
+    w = rec.wheels
+    # wheel_odometry's tricycle: v = vf cos(a) = (vl + vr) / 2, w = vf sin(a) / arm = (vr - vl)
+    # / track.
+    assert np.allclose(w.v_front * np.cos(w.steer), 0.1)
+    assert np.allclose(w.v_front * np.sin(w.steer) / 0.8, 0.05)
+    assert np.allclose((w.v_left + w.v_right) / 2, 0.1)
+    assert np.allclose((w.v_right - w.v_left) / 0.9, 0.05)
+    assert np.allclose(rec.depth.t, np.arange(5) * 0.1 + 0.05)
+    assert np.allclose(rec.depth.depth, 2.5 + 0.01 * np.arange(5))
+    # IMU upside down (roll 180 deg): the body's rate is -z, and local-level <- body composes
+    # the IMU's yaw with the mount.
+    assert np.allclose(rec.imu.gyro, [0.0, 0.0, -0.05])
+    from scipy.spatial.transform import Rotation
+
+    expected = (Rotation.from_euler("z", 0.3) * Rotation.from_euler("x", np.pi).inv()).as_quat()
+    assert np.allclose(np.abs(rec.imu.quat[0] @ expected), 1.0)
+
+
+def test_importers_from_entry_points(monkeypatch):
+    from importlib.metadata import EntryPoint
+
+    import hullslam.io.importers as importers
+
+    plugin = EntryPoint("myfolders", "hullslam.io.importers.images:ImageFolderImporter",
+                        importers.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(importers, "entry_points", lambda group: [plugin])
+    found = importers.available_importers()
+    assert set(found) == {"rosbag", "oculus", "images", "myfolders"}
+    assert type(importers.get_importer("myfolders")).__name__ == "ImageFolderImporter"
+    clash = EntryPoint("rosbag", "hullslam.io.importers.images:ImageFolderImporter",
+                       importers.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(importers, "entry_points", lambda group: [clash])
+    with pytest.raises(HullSlamError, match="the importer name 'rosbag' is built in"):
+        importers.available_importers()

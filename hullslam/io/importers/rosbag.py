@@ -359,10 +359,11 @@ def _wheel_row(msg: Any, msgtype: str, joints: WheelJoints, robot: RobotFile, la
     if msgtype == ODOMETRY:
         # The twist of base_link (the rear-axle centre) as the tricycle's wheel speeds.
         v, w = msg.twist.twist.linear.x, msg.twist.twist.angular.z
-        steer = float(np.arctan2(w * robot.arm_m, v)) if v else float(np.sign(w) * np.pi / 2)
-        if v < 0:
+        if v == 0.0:  # turning on the spot: the front wheel stands across
+            steer, front = float(np.sign(w) * np.pi / 2), abs(w * robot.arm_m)
+        else:  # v = v_front cos(steer), w = v_front sin(steer) / arm (wheel_odometry)
             steer = float(np.arctan(w * robot.arm_m / v))
-        front = float(np.copysign(np.hypot(v, w * robot.arm_m), v if v else 1.0))
+            front = v / np.cos(steer)
         half = 0.5 * w * robot.track_m
         return (front, v - half, v + half, steer)
     names = list(msg.name)
