@@ -282,6 +282,9 @@ class RecordingBuilder:
                                 f"{ping.bearings_deg.size} beams")
         if not np.all(np.diff(ping.bearings_deg) < 0):
             raise HullSlamError(f"{ping.label}: beam bearings do not change monotonically")
+        if self._frame_t and ping.t_s <= self._frame_t[-1]:
+            raise HullSlamError(f"{ping.label}: time {ping.t_s:.6f} s does not increase (the "
+                                f"previous ping is at {self._frame_t[-1]:.6f} s)")
         if self._writer is None:
             self._start(ping)
         assert self._writer is not None and self._first is not None
@@ -291,9 +294,6 @@ class RecordingBuilder:
             self._geometry_changed(ping)
         if self._resample is not None:
             image = self._resample(image, ping.ranges_m, ping.bearings_deg)
-        if self._frame_t and ping.t_s <= self._frame_t[-1]:
-            raise HullSlamError(f"{ping.label}: time {ping.t_s:.6f} s does not increase (the "
-                                f"previous ping is at {self._frame_t[-1]:.6f} s)")
         if ping.gain is not None:
             self._gains.append(ping.gain)
         self._queued.append(self._pool.submit(self._writer.add_frame, ping.t_s, image))
@@ -302,6 +302,7 @@ class RecordingBuilder:
 
     def _start(self, ping: Ping) -> None:
         mount = self.sonar.mount
+        preset = self.geometry is not None
         if self.geometry is None:
             if mount is None:
                 mount = SonarMount()
@@ -313,11 +314,19 @@ class RecordingBuilder:
                 self.notes.append(f"{ping.label}: range bins are not uniformly spaced; every "
                                   f"ping is resampled onto {ranges.size} uniform bins")
             self.geometry = geometry_of(ranges, ping.bearings_deg, mount)
+        elif ping.image.shape != self.geometry.shape:
+            raise HullSlamError(f"{ping.label}: {ping.image.shape[0]} range bins x "
+                                f"{ping.image.shape[1]} beams; the sonar geometry says "
+                                f"{self.geometry.n_range_bins} x {self.geometry.n_beams}")
         self._first = ping
-        if not (np.allclose(ping.ranges_m, self.geometry.ranges_m, rtol=0, atol=1e-6)
+        # float32 messages: equal to their last bits, relative to the ranges and angles.
+        if not (np.allclose(ping.ranges_m, self.geometry.ranges_m, rtol=1e-6, atol=1e-6)
                 and np.allclose(ping.bearings_deg, np.rad2deg(self.geometry.bearings_rad),
-                                rtol=0, atol=1e-4)):
+                                rtol=1e-6, atol=1e-5)):
             self._resample = _Resampler(self.geometry)
+            if preset:
+                self.notes.append(f"{ping.label}: its range bins or beams differ from the sonar "
+                                  f"geometry's: every ping is resampled onto the geometry's grid")
         self._writer = _Writer(self.out, self.geometry,
                                png_compression=self.sonar.png_compression)
 
