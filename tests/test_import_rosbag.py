@@ -398,3 +398,18 @@ def test_importers_from_entry_points(monkeypatch):
     monkeypatch.setattr(importers, "entry_points", lambda group: [clash])
     with pytest.raises(HullSlamError, match="the importer name 'rosbag' is built in"):
         importers.available_importers()
+
+
+def test_an_import_yaml_overrides_what_an_export_carries(tiny_recording, tmp_path):
+    export_rosbag(tiny_recording, tmp_path / "bag")
+    mount = {"tilt_deg": 25.0, "elevation_width_deg": 14.0, "height_m": 0.4, "mount_x_m": 0.7,
+             "mount_y_m": 0.1}
+    config = _config(tmp_path, {"sonar": {"mount": mount, "stamp": "bag"}, "imu": None})
+    summary = import_recording("rosbag", tmp_path / "bag", tmp_path / "rec", config)
+    rec, original = open_recording(tmp_path / "rec"), open_recording(tiny_recording)
+    g = rec.geometry
+    assert (g.tilt_deg, g.elevation_width_deg, g.height_m, g.mount_x_m, g.mount_y_m) == \
+        tuple(mount.values())
+    assert g.n_beams == original.geometry.n_beams and rec.imu is None
+    assert np.array_equal(rec.frame_t, original.frame_t)  # bag times = header stamps here
+    assert "imu" not in summary.streams

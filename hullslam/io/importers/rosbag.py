@@ -433,19 +433,19 @@ class RosbagImporter:
         topics = {name: bag.resolve(name, s) for name, s in streams.items()}
         sonar_topic = topics["sonar"]
         assert sonar_topic is not None
-        sonar_type = bag.topics[sonar_topic]
+        # The geometry: the import YAML's file, else the one a hullslam export carries, else
+        # the first ping's (Image pings need one of the first two).
+        side = dict(exported.files)
         grid = None
         if config.sonar.geometry is not None:
             path = base_dir / config.sonar.geometry
             grid = validate(SonarFile, read_yaml(path), str(path))
-        geometry = None
-        side = dict(exported.files)
-        if "sonar.yaml" in side:
+        elif "sonar.yaml" in side:
             grid = validate(SonarFile, yaml.safe_load(side["sonar.yaml"]),
                             f"{RECORDING_TOPIC} sonar.yaml")
-            geometry = grid.geometry()
-        elif grid is not None and sonar_type not in (IMAGE, COMPRESSED_IMAGE):
-            geometry = grid.geometry()
+        if config.sonar.geometry is not None or config.sonar.mount is not None:
+            side.pop("sonar.yaml", None)  # the import YAML's geometry or mount wins
+        geometry = None if grid is None else grid.geometry()
         if geometry is not None and config.sonar.mount is not None:
             geometry = dataclasses.replace(geometry, **config.sonar.mount.model_dump())
 
