@@ -50,6 +50,7 @@ def test_every_importer_has_a_sample_here():
 @pytest.mark.parametrize("kind", sorted(IMPORTERS))
 def test_importer_contract(kind, tiny_recording, tmp_path):
     importer = IMPORTERS[kind]
+    assert importer.name == kind
     assert issubclass(importer.config_model, StrictModel) and importer.description
     assert importer.config_model.model_config["extra"] == "forbid"
     assert "sonar" in importer.config_model.model_fields

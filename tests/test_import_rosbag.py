@@ -18,6 +18,7 @@ from hullslam import HullSlamError
 from hullslam.cli import main
 from hullslam.io import open_recording
 from hullslam.io.importers import import_recording
+from hullslam.io.importers.images import ImageFolderImporter
 from hullslam.io.importers.ros_types import typestore
 from hullslam.io.importers.rosbag import bearings_of_directions
 from hullslam.io.rosbag_export import EPOCH_NS, Messages, export_rosbag
@@ -382,22 +383,28 @@ def test_odometry_wheels_float_depth_and_imu_orientation(tmp_path):
     assert np.allclose(np.abs(rec.imu.quat[0] @ expected), 1.0)
 
 
+class MyFolders(ImageFolderImporter):
+    name = "myfolders"
+
+
 def test_importers_from_entry_points(monkeypatch):
+    import importlib
     from importlib.metadata import EntryPoint
 
     import hullslam.io.importers as importers
+    import hullslam.plugins
 
-    plugin = EntryPoint("myfolders", "hullslam.io.importers.images:ImageFolderImporter",
-                        importers.ENTRY_POINT_GROUP)
-    monkeypatch.setattr(importers, "entry_points", lambda group: [plugin])
-    found = importers.available_importers()
-    assert set(found) == {"rosbag", "oculus", "images", "myfolders"}
-    assert type(importers.get_importer("myfolders")).__name__ == "ImageFolderImporter"
-    clash = EntryPoint("rosbag", "hullslam.io.importers.images:ImageFolderImporter",
-                       importers.ENTRY_POINT_GROUP)
-    monkeypatch.setattr(importers, "entry_points", lambda group: [clash])
-    with pytest.raises(HullSlamError, match="the importer name 'rosbag' is built in"):
-        importers.available_importers()
+    plugin = EntryPoint("myfolders", f"{__name__}:MyFolders", importers.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(hullslam.plugins, "entry_points",
+                        lambda group: [plugin] if group == importers.ENTRY_POINT_GROUP else [])
+    try:
+        importlib.reload(importers)
+        assert set(importers.IMPORTERS) == {"rosbag", "oculus", "images", "myfolders"}
+        assert isinstance(importers.get_importer("myfolders"), MyFolders)
+    finally:
+        monkeypatch.undo()
+        importlib.reload(importers)
+    assert "myfolders" not in importers.IMPORTERS
 
 
 def test_an_import_yaml_overrides_what_an_export_carries(tiny_recording, tmp_path):

@@ -1,17 +1,16 @@
 """Importers: real recordings (ROS bags, Oculus raw pings, folders of polar images) into the one
 recording folder (ARCHITECTURE.md, "Recording folder").
 
-``IMPORTERS`` maps the short name that ``hullslam import KIND`` takes to an importer; other
-packages add theirs through the entry-point group ``hullslam.importers`` (each entry point
-names an object with the :class:`~hullslam.io.importers.base.Importer` protocol)::
+``IMPORTERS`` maps the short name that ``hullslam import KIND`` takes to an importer class (the
+:class:`~hullslam.io.importers.base.Importer` protocol, its ``name`` the key); other packages add
+theirs through the entry-point group ``hullslam.importers`` (see ``hullslam.plugins``)::
 
     [project.entry-points."hullslam.importers"]
-    mysonar = "mypackage.hullslam_plugin:MySonarImporter"
+    mysonar = "mypackage.hullslam_plugin:MySonarImporter"   # MySonarImporter.name == "mysonar"
 """
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
 from pathlib import Path
 
 from hullslam import HullSlamError
@@ -20,36 +19,20 @@ from hullslam.io.importers.base import Importer, ImportSummary, Progress, no_pro
 from hullslam.io.importers.images import ImageFolderImporter
 from hullslam.io.importers.oculus import OculusImporter
 from hullslam.io.importers.rosbag import RosbagImporter
+from hullslam.plugins import registry
 
 ENTRY_POINT_GROUP = "hullslam.importers"
 
-IMPORTERS: dict[str, Importer] = {
-    "rosbag": RosbagImporter(),
-    "oculus": OculusImporter(),
-    "images": ImageFolderImporter(),
-}
-
-
-def available_importers() -> dict[str, Importer]:
-    """The built-in importers and those of installed packages (entry points); a plug-in may
-    not replace a built-in name."""
-    found = dict(IMPORTERS)
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in IMPORTERS:
-            raise HullSlamError(f"entry point {ep.value!r} ({ENTRY_POINT_GROUP}): the importer "
-                                f"name {ep.name!r} is built in; choose another")
-        loaded = ep.load()
-        found[ep.name] = loaded() if isinstance(loaded, type) else loaded
-    return found
+IMPORTERS: dict[str, type[Importer]] = registry(
+    (RosbagImporter, OculusImporter, ImageFolderImporter), ENTRY_POINT_GROUP)
 
 
 def get_importer(kind: str) -> Importer:
-    importers = available_importers()
     try:
-        return importers[kind]
+        return IMPORTERS[kind]()
     except KeyError:
         raise HullSlamError(f"unknown import kind {kind!r}; known: "
-                            f"{', '.join(sorted(importers))}") from None
+                            f"{', '.join(sorted(IMPORTERS))}") from None
 
 
 def import_recording(kind: str, source: Path | str, out: Path | str,
@@ -58,7 +41,7 @@ def import_recording(kind: str, source: Path | str, out: Path | str,
     """Import ``source`` with the importer ``kind`` into the recording folder ``out``.
 
     Args:
-        kind: a key of ``available_importers()``.
+        kind: a key of ``IMPORTERS``.
         source: the file or folder to read.
         out: the recording folder to write (must not exist or be empty).
         config_path: the import YAML (the importer's ``config_model``); None: its defaults.
@@ -73,5 +56,5 @@ def import_recording(kind: str, source: Path | str, out: Path | str,
     return importer.run(source, Path(out), config, progress, base_dir)
 
 
-__all__ = ["ENTRY_POINT_GROUP", "IMPORTERS", "ImportSummary", "Importer", "available_importers",
-           "get_importer", "import_recording"]
+__all__ = ["ENTRY_POINT_GROUP", "IMPORTERS", "ImportSummary", "Importer", "get_importer",
+           "import_recording"]

@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Protocol, TypeVar
+from typing import Any, ClassVar, Literal, Protocol, TypeVar
 
 import cv2
 import numpy as np
@@ -112,8 +112,9 @@ class ImportSummary:
 
 
 class Importer(Protocol):
-    """A source format -> recording folder. Registered in ``IMPORTERS`` under a short name."""
+    """A source format -> recording folder. Registered in ``IMPORTERS`` under ``name``."""
 
+    name: ClassVar[str]  # the KIND of ``hullslam import KIND``
     config_model: type[BaseModel]  # the import YAML's schema (StrictModel, extra=forbid)
     description: str  # one line for ``hullslam import --help``
 

@@ -71,6 +71,7 @@ def read_times(path: Path) -> tuple[list[str], np.ndarray]:
 class ImageFolderImporter:
     """Folder of polar images + times.csv + sonar.yaml -> recording folder."""
 
+    name = "images"
     config_model = ImageFolderImportConfig
     description = "folder of polar images with times.csv (file,t) and a sonar.yaml geometry"
 

@@ -119,6 +119,7 @@ def read_ping(data: np.ndarray, o: int, path: Path) -> tuple[np.void, Ping]:
 class OculusImporter:
     """Oculus raw ping files (liboculus's format) -> recording folder."""
 
+    name = "oculus"
     config_model = OculusImportConfig
     description = "Oculus raw ping file (SimplePingResult messages, as liboculus records them)"
 

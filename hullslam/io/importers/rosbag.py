@@ -413,6 +413,7 @@ def _robot(exported: _Exported, wheels: RosWheels, notes: list[str]) -> RobotFil
 class RosbagImporter:
     """ROS 1 (.bag) and ROS 2 (folder with metadata.yaml) bags -> recording folder."""
 
+    name = "rosbag"
     config_model = RosbagImportConfig
     description = "ROS 1 or ROS 2 bag (sonar, IMU, depth, wheels, ground truth topics)"
 
