@@ -11,7 +11,13 @@ from hullslam import HullSlamError
 from hullslam.config.schema import HullConfig
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.io import RecordingWriter, open_recording
-from hullslam.io.recording import HullFile, RobotFile
+from hullslam.io.recording import (
+    HullFile,
+    RobotFile,
+    coverage_notes,
+    recording_of_frame,
+    skipping_bad_frames,
+)
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.trajectory import Trajectory, planar_quat
 
@@ -80,7 +86,7 @@ def test_failed_write_leaves_no_folder(tmp_path):
 def test_missing_frame_file(tmp_path):
     _write(tmp_path / "rec")
     (tmp_path / "rec" / "frames" / "000002.png").unlink()
-    with pytest.raises(HullSlamError, match=r"000002\.png: missing \(frames\.csv row 4\)"):
+    with pytest.raises(HullSlamError, match=r"000002\.png: missing \(frames\.csv row 4;"):
         open_recording(tmp_path / "rec")
 
 
@@ -156,3 +162,81 @@ def test_foreign_recording_with_real_pings(oculus_rec):
     profile = rec.frame(0).mean(axis=1)
     peak_range = rec.geometry.ranges_m[int(np.argmax(profile))]
     assert 0.6 < peak_range < 1.3
+
+
+def test_a_sensor_file_that_ends_before_the_sonar_is_noted(tmp_path):
+    """The warning names the file, when it ends, by how much, and what that does to a run."""
+    data = _write(tmp_path / "rec", n_frames=20)  # frames 0 .. 1.9 s, sensors to 0.35 s
+    rec = open_recording(tmp_path / "rec")
+    assert data["wheels"].t[-1] == pytest.approx(0.35)
+    assert rec.warnings[0] == ("wheels.csv ends at 0.35 s, 1.55 s before the last sonar frame "
+                               "(1.90 s): after it, there is no wheel odometry (the back-end "
+                               "skips those constraints, with a warning each)")
+    assert rec.warnings[1].startswith("imu.csv ends at 0.35 s, 1.55 s before the last sonar "
+                                      "frame (1.90 s): after it, the IMU factors hold its last "
+                                      "reading")
+    assert len(rec.warnings) == 2  # depth.csv and groundtruth.csv cover every frame
+    assert set(rec.warnings) <= set(rec.notes)  # the notes go into run.json and the report
+
+
+def test_coverage_notes_both_ends_within_two_sample_intervals():
+    frame_t = np.arange(0.0, 10.0, 0.1)  # the last frame at 9.9 s
+    late = np.arange(3.0, 9.95, 0.05)  # starts 3 s late, ends 0.0 s before the last frame
+    early = np.arange(0.0, 9.75, 0.05)  # ends 0.15 s before: within 2 x 0.1 s, no note
+    notes = coverage_notes(frame_t, {"depth.csv": late, "wheels.csv": early,
+                                     "groundtruth.csv": np.arange(0.0, 5.0, 0.1)})
+    assert notes == [
+        "depth.csv starts at 3.00 s, 3.00 s after the first sonar frame (0.00 s): before it, "
+        "the depth priors hold its first reading",
+        "groundtruth.csv ends at 4.90 s, 5.00 s before the last sonar frame (9.90 s): after "
+        "it, there is no truth: evaluating a run fails (trim frames.csv to its span, or remove "
+        "it to run without evaluation)"]
+
+
+def test_frames_that_frames_csv_does_not_list_are_noted(tmp_path):
+    _write(tmp_path / "rec", n_frames=8)
+    lines = (tmp_path / "rec" / "frames.csv").read_text().splitlines()
+    (tmp_path / "rec" / "frames.csv").write_text("\n".join(lines[:6]) + "\n")  # 5 frames
+    rec = open_recording(tmp_path / "rec")
+    assert len(rec) == 5
+    assert rec.warnings[0] == ("frames/ holds 3 frame files that frames.csv does not list "
+                               "(000005.png, 000006.png, 000007.png): not used; frames.csv "
+                               "has 5 rows (truncated?)")
+
+
+def test_bad_frames_stop_the_reader_unless_skipped(tmp_path):
+    data = _write(tmp_path / "rec", n_frames=8)
+    (tmp_path / "rec" / "frames" / "000002.png").unlink()
+    (tmp_path / "rec" / "frames" / "000005.png").write_bytes(b"not a png")
+    with pytest.raises(HullSlamError, match=r"000002\.png: missing \(frames\.csv row 4; "
+                                            r"--skip-bad-frames leaves out such frames\)"):
+        open_recording(tmp_path / "rec")
+    rec = open_recording(tmp_path / "rec", skip_bad_frames=True)
+    assert len(rec) == 6 and list(rec.frame_index) == [0, 1, 3, 4, 6, 7]
+    np.testing.assert_allclose(rec.frame_t, np.array([0, 1, 3, 4, 6, 7]) * 0.1)
+    np.testing.assert_array_equal(rec.frame(4), data["images"][6])
+    assert rec.warnings[0] == ("skipped 2 bad frames of 8 (--skip-bad-frames): row 4 "
+                               "(000002.png: missing), row 7 (000005.png: not a readable "
+                               "image)")
+    # The CLI's flag reaches a reader that its caller opens without saying (the pipeline).
+    with skipping_bad_frames():
+        assert len(open_recording(tmp_path / "rec")) == 6
+    with pytest.raises(HullSlamError, match="missing"):
+        open_recording(tmp_path / "rec")
+
+
+def test_a_corrupt_frame_met_during_a_run_names_its_row_and_the_flag(tmp_path):
+    _write(tmp_path / "rec", n_frames=6)
+    (tmp_path / "rec" / "frames" / "000003.png").write_bytes(b"\x89PNG broken")
+    rec = open_recording(tmp_path / "rec")  # only frame 0 is read up front
+    with pytest.raises(HullSlamError, match=r"000003\.png: not a readable image \(frames\.csv "
+                                            r"row 5; --skip-bad-frames leaves out"):
+        rec.frame(3)
+
+
+def test_the_recording_of_a_frame_file(tmp_path):
+    _write(tmp_path / "rec")
+    assert recording_of_frame(tmp_path / "rec" / "frames" / "000001.png") == tmp_path / "rec"
+    assert recording_of_frame(tmp_path / "rec" / "sonar.yaml") is None
+    cv2.imwrite(str(tmp_path / "loose.png"), np.zeros((4, 4), np.uint8))
+    assert recording_of_frame(tmp_path / "loose.png") is None

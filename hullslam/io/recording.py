@@ -15,6 +15,9 @@ or a malformed YAML raise a HullSlamError naming the file (and the row).
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +35,7 @@ from hullslam.hull.surface import Hull
 from hullslam.io.atomic import AtomicFolder
 from hullslam.io.csvio import read_table, write_rows, write_table
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
+from hullslam.text import count
 from hullslam.trajectory import Trajectory
 
 FRAME_NAME = "{:06d}.png"
@@ -145,7 +149,15 @@ class Recording:
     hull: HullFile | None = None
     objects: tuple[HullObject, ...] | None = None
     robot: RobotFile | None = None
-    notes: tuple[str, ...] = field(default=())  # one line per optional part that is missing
+    # One line per optional part that is missing and per problem of the data (warnings).
+    notes: tuple[str, ...] = field(default=())
+    # The notes on the data's own problems (a subset of notes): sensor files that end before
+    # or start after the sonar, frame files frames.csv does not list, skipped frames. A
+    # command shows these to the user, not only in the run folder.
+    warnings: tuple[str, ...] = field(default=())
+    # (K,) int, the frames.csv row of each frame (the header is row 1) when frames were
+    # skipped; None: frame k is row k + 2.
+    frame_row: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.frame_t.shape[0])
@@ -157,28 +169,51 @@ class Recording:
         """Polar image k as stored (uint8 or uint16), shape (n_range_bins, n_beams)."""
         if not 0 <= k < len(self):
             raise HullSlamError(f"{self.path}: frame {k} out of range (0..{len(self) - 1})")
-        path = self.frame_path(k)
-        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise HullSlamError(f"{path}: not a readable image (frames.csv row {k + 2})")
-        if image.ndim != 2 or image.dtype not in (np.uint8, np.uint16):
-            raise HullSlamError(f"{path}: expected an 8- or 16-bit grayscale image, got "
-                                f"{image.dtype} with shape {image.shape}")
-        if image.shape != self.geometry.shape:
-            raise HullSlamError(
-                f"{path}: image is {image.shape[0]} x {image.shape[1]}, sonar.yaml says "
-                f"n_range_bins x n_beams = {self.geometry.shape[0]} x {self.geometry.shape[1]}"
-            )
-        return image
+        row = k + 2 if self.frame_row is None else int(self.frame_row[k])
+        return read_frame(self.frame_path(k), self.geometry.shape, row)
 
     @property
     def hull_model(self) -> Hull | None:
         return None if self.hull is None else self.hull.hull.build()
 
 
-def open_recording(path: Path | str) -> Recording:
-    """Open and validate a recording folder."""
+# What a sensor file that does not cover the sonar frames does to a run, before it starts or
+# after it ends ({edge}: its first or its last sample), for its note.
+COVERAGE_EFFECTS = {
+    "wheels.csv": "there is no wheel odometry (the back-end skips those constraints, with a "
+                  "warning each)",
+    "imu.csv": "the IMU factors hold its {edge} reading",
+    "depth.csv": "the depth priors hold its {edge} reading",
+    "groundtruth.csv": "there is no truth: evaluating a run fails (trim frames.csv to its span, "
+                       "or remove it to run without evaluation)",
+}
+
+# Whether open_recording skips bad frames when its caller does not say: the scope of a
+# command's --skip-bad-frames (see skipping_bad_frames).
+_SKIP_BAD_FRAMES: ContextVar[bool] = ContextVar("skip_bad_frames", default=False)
+
+
+@contextmanager
+def skipping_bad_frames(skip: bool = True) -> Iterator[None]:
+    """Within the block, open_recording skips missing and unreadable frames unless told
+    otherwise: how a command's --skip-bad-frames reaches the reader through the layers
+    between them (the pipeline opens the recording)."""
+    token = _SKIP_BAD_FRAMES.set(skip)
+    try:
+        yield
+    finally:
+        _SKIP_BAD_FRAMES.reset(token)
+
+
+def open_recording(path: Path | str, skip_bad_frames: bool | None = None) -> Recording:
+    """Open and validate a recording folder.
+
+    skip_bad_frames: leave out the frames whose file is missing, unreadable or of the wrong
+    shape (every frame is read once to find them), with a warning listing them, instead of
+    raising for the first; None: as the enclosing ``skipping_bad_frames`` says (default no).
+    """
     path = Path(path)
+    skip = _SKIP_BAD_FRAMES.get() if skip_bad_frames is None else skip_bad_frames
     if not path.is_dir():
         raise HullSlamError(f"{path}: not a recording folder (no such directory)")
     sonar_path = path / "sonar.yaml"
@@ -198,11 +233,20 @@ def open_recording(path: Path | str) -> Recording:
     index = index.astype(np.int64)
     if len(index) == 0:
         raise HullSlamError(f"{frames_csv}: no frames")
+    warnings: list[str] = []
     present = set(os.listdir(path / "frames")) if (path / "frames").is_dir() else set()
-    for k, i in enumerate(index):
-        if FRAME_NAME.format(i) not in present:
-            raise HullSlamError(f"{path / 'frames' / FRAME_NAME.format(i)}: missing "
-                                f"(frames.csv row {k + 2})")
+    unlisted = sorted(_frame_files(present) - set(map(FRAME_NAME.format, index)))
+    if unlisted:
+        warnings.append(f"frames/ holds {count(len(unlisted), 'frame file')} that frames.csv "
+                        f"does not list ({_some(unlisted)}): not used; frames.csv has "
+                        f"{count(len(index), 'row')} (truncated?)")
+    rows = np.arange(len(index)) + 2
+    keep, bad = _check_frames(path, index, rows, geometry.shape, present, skip)
+    if bad:
+        warnings.append(f"skipped {count(len(bad), 'bad frame')} of {len(index)} "
+                        f"(--skip-bad-frames): {_some(bad)}")
+    if not keep.any():
+        raise HullSlamError(f"{frames_csv}: none of the {len(index)} frames is readable")
 
     notes: list[str] = []
     wheels = imu = depth = groundtruth = None
@@ -246,10 +290,113 @@ def open_recording(path: Path | str) -> Recording:
         notes.append("no robot.yaml: the default robot geometry and sensor specifications "
                      "(`hullslam config dump robot`, `... sensors`) are assumed")
 
-    recording = Recording(path, geometry, index, table["t"], sonar.rate_hz, wheels, imu, depth,
-                          groundtruth, hull, objects, robot, tuple(notes))
-    recording.frame(0)  # the shape check, once up front
+    frame_t = table["t"][keep]
+    warnings += coverage_notes(frame_t, {
+        name: series.t for name, series in (("wheels.csv", wheels), ("imu.csv", imu),
+                                            ("depth.csv", depth),
+                                            ("groundtruth.csv", groundtruth))
+        if series is not None})
+    recording = Recording(path, geometry, index[keep], frame_t, sonar.rate_hz, wheels, imu,
+                          depth, groundtruth, hull, objects, robot, (*notes, *warnings),
+                          tuple(warnings), None if keep.all() else rows[keep])
+    if not skip:
+        recording.frame(0)  # the shape check, once up front
     return recording
+
+
+def recording_of_frame(path: Path | str) -> Path | None:
+    """The recording folder that holds the frame file ``path`` (REC/frames/NNNNNN.png next to
+    REC/sonar.yaml), or None for any other image."""
+    path = Path(path)
+    rec = path.parent.parent
+    if path.parent.name == "frames" and _frame_files({path.name}) and \
+            (rec / "sonar.yaml").is_file():
+        return rec
+    return None
+
+
+def _frame_files(names: set[str]) -> set[str]:
+    """The names that are frame files (NNNNNN.png)."""
+    return {n for n in names if len(n) == len(FRAME_NAME.format(0)) and n.endswith(".png")
+            and n[:-4].isdigit()}
+
+
+def _some(items: list[str], n: int = 5) -> str:
+    """The first n items, then how many more."""
+    more = f" and {len(items) - n} more" if len(items) > n else ""
+    return ", ".join(items[:n]) + more
+
+
+def _check_frames(path: Path, index: np.ndarray, rows: np.ndarray, shape: tuple[int, int],
+                  present: set[str], skip: bool) -> tuple[np.ndarray, list[str]]:
+    """Which frames to keep (K,) bool, and a description of each bad one. Without ``skip`` a
+    missing frame file raises (the others are found when read); with it, every frame is read."""
+    keep = np.ones(len(index), dtype=bool)
+    bad = []
+    for k, (i, row) in enumerate(zip(index, rows, strict=True)):
+        name = FRAME_NAME.format(i)
+        if name not in present:
+            if not skip:
+                raise HullSlamError(f"{path / 'frames' / name}: missing (frames.csv row {row}; "
+                                    "--skip-bad-frames leaves out such frames)")
+            problem = "missing"
+        elif skip:
+            problem = _load_frame(path / "frames" / name, shape)[1]
+            if not problem:
+                continue
+        else:
+            continue
+        keep[k] = False
+        bad.append(f"row {row} ({name}: {problem})")
+    return keep, bad
+
+
+def _load_frame(path: Path, shape: tuple[int, int]) -> tuple[np.ndarray | None, str]:
+    """(the image as stored, "") or (None, what is wrong with the file)."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        return None, "not a readable image"
+    if image.ndim != 2 or image.dtype not in (np.uint8, np.uint16):
+        return None, (f"expected an 8- or 16-bit grayscale image, got {image.dtype} with "
+                      f"shape {image.shape}")
+    if image.shape != shape:
+        return None, (f"image is {image.shape[0]} x {image.shape[1]}, sonar.yaml says "
+                      f"n_range_bins x n_beams = {shape[0]} x {shape[1]}")
+    return image, ""
+
+
+def read_frame(path: Path, shape: tuple[int, int], row: int) -> np.ndarray:
+    """A polar frame file as stored (uint8 or uint16) of ``shape`` (n_range_bins, n_beams);
+    errors name the file and its frames.csv ``row``."""
+    image, problem = _load_frame(path, shape)
+    if image is None:
+        raise HullSlamError(f"{path}: {problem} (frames.csv row {row}; --skip-bad-frames "
+                            "leaves out such frames)")
+    return image
+
+
+def coverage_notes(frame_t: np.ndarray, streams: dict[str, np.ndarray]) -> list[str]:
+    """A note for each sensor file (name -> its sample times, s) that starts after the first
+    sonar frame or ends before the last one by more than two sample intervals (its own or the
+    sonar's, whichever is longer): when, by how much, and what that does to a run."""
+    notes = []
+    frame_dt = float(np.median(np.diff(frame_t))) if len(frame_t) > 1 else 0.0
+    for name, t in streams.items():
+        if len(t) == 0:
+            notes.append(f"{name} holds no samples")
+            continue
+        own_dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        tol = 2.0 * max(own_dt, frame_dt)
+        effect = COVERAGE_EFFECTS.get(name, "the run has no data from it")
+        if t[0] - frame_t[0] > tol:
+            notes.append(f"{name} starts at {t[0]:.2f} s, {t[0] - frame_t[0]:.2f} s after the "
+                         f"first sonar frame ({frame_t[0]:.2f} s): before it, "
+                         + effect.format(edge="first"))
+        if frame_t[-1] - t[-1] > tol:
+            notes.append(f"{name} ends at {t[-1]:.2f} s, {frame_t[-1] - t[-1]:.2f} s before the "
+                         f"last sonar frame ({frame_t[-1]:.2f} s): after it, "
+                         + effect.format(edge="last"))
+    return notes
 
 
 def _geometry(sonar: SonarFile, source: Path) -> SonarGeometry:
