@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -25,8 +26,24 @@ def _progress(quiet: bool):
     return wrap
 
 
+def _set_quiet(ctx: click.Context, _param: click.Parameter, quiet: bool) -> None:
+    if quiet:
+        ctx.ensure_object(dict)["quiet"] = True
+
+
+def _quiet_option() -> click.Option:
+    return click.Option(["--quiet"], is_flag=True, expose_value=False, is_eager=True,
+                        callback=_set_quiet, help="No progress bars.")
+
+
 class _Group(click.Group):
-    """Turns HullSlamError into one line on stderr and exit status 1."""
+    """Turns HullSlamError into one line on stderr and exit status 1; every command takes
+    ``--quiet`` after its name as well as before it."""
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        if not isinstance(cmd, click.Group):
+            cmd.params.append(_quiet_option())
+        super().add_command(cmd, name)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -43,6 +60,9 @@ class _Group(click.Group):
 def main(ctx: click.Context, quiet: bool) -> None:
     """hullslam: sonar-based SLAM on ship hulls."""
     ctx.obj = {"quiet": quiet}
+    # OpenCV logs a warning of its own for a file it cannot read; the error we raise for it
+    # says more, so only OpenCV's errors reach the terminal (unless the user sets the level).
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
 
 
 @main.command()
@@ -66,17 +86,27 @@ def simulate(ctx: click.Context, scenario: Path, out: Path, seed: int | None,
     click.echo(f"wrote {out}: {summary}")
 
 
+_SKIP_BAD_FRAMES = click.option(
+    "--skip-bad-frames", is_flag=True,
+    help="Leave out sonar frames whose file is missing or unreadable, and list them, instead "
+         "of stopping at the first (reads every frame once up front).")
+
+
 @main.command()
 @click.argument("recording", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--frame", "k", type=int, default=0, show_default=True, help="Frame number.")
 @click.option("--out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="PNG to write.")
-def show(recording: Path, k: int, out: Path) -> None:
-    """Draw a frame of RECORDING (polar, Cartesian, position on the hull) into a PNG."""
+@_SKIP_BAD_FRAMES
+def show(recording: Path, k: int, out: Path, skip_bad_frames: bool) -> None:
+    """Draw a frame of RECORDING into a PNG.
+
+    The polar image, its Cartesian fan and the robot's position on the hull chart.
+    """
     from hullslam.io import open_recording
     from hullslam.viz.show import show_frame
 
-    rec = open_recording(recording)
+    rec = open_recording(recording, skip_bad_frames=skip_bad_frames)
     for note in rec.notes:
         click.echo(f"note: {note}", err=True)
     click.echo(f"wrote {show_frame(rec, k, out)}")
@@ -86,22 +116,34 @@ def show(recording: Path, k: int, out: Path) -> None:
 @click.argument("image1", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("image2", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--polar", is_flag=True, help="The images are polar sonar frames (rows range, "
-              "columns beams): tx is a bearing shift in beams.")
+              "columns beams): tx is a bearing shift in beams. Implied for the frames of a "
+              "recording folder (REC/frames/NNNNNN.png).")
 @click.option("--preset", type=click.Choice(["thesis", "default"]), default="default",
               show_default=True)
 @click.option("--sonar", "sonar_yaml", type=click.Path(dir_okay=False, path_type=Path),
-              help="A recording's sonar.yaml: with --polar, also report rotation_deg.")
+              help="A recording's sonar.yaml: with --polar, also report rotation_deg "
+              "(default for the frames of a recording: its own).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def register(image1: Path, image2: Path, polar: bool, preset: str, sonar_yaml: Path | None,
              as_json: bool) -> None:
-    """Register IMAGE2 against IMAGE1 by phase correlation: the motion of the content.
+    """Register IMAGE2 against IMAGE1 by phase correlation.
 
-    If IMAGE2(row, col) = IMAGE1(row - ty, col - tx), the result is (tx, ty).
+    The result is the motion of the content: if IMAGE2(row, col) = IMAGE1(row - ty, col - tx),
+    it is (tx, ty). Frames of a recording folder are polar: they are registered as such, with
+    the recording's sonar.yaml.
     """
     import json
 
+    from hullslam.io.recording import recording_of_frame
     from hullslam.pipeline import register_images
 
+    rec = recording_of_frame(image1) or recording_of_frame(image2)
+    if rec is not None:
+        if not polar:
+            click.echo(f"note: the images are frames of the recording {rec}: registered as "
+                       "polar frames", err=True)
+        polar = True
+        sonar_yaml = sonar_yaml or rec / "sonar.yaml"
     result = register_images(image1, image2, polar=polar, preset=preset, sonar_yaml=sonar_yaml)
     if as_json:
         click.echo(json.dumps(result))
@@ -118,16 +160,19 @@ def register(image1: Path, image2: Path, polar: bool, preset: str, sonar_yaml: P
               help="Front-end config YAML (see `hullslam config dump frontend`).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a front-end config value, e.g. sonar_odometry.n_f=2.")
+@_SKIP_BAD_FRAMES
 @click.pass_context
 def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path | None,
-             overrides: tuple[str, ...]) -> None:
+             overrides: tuple[str, ...], skip_bad_frames: bool) -> None:
     """Sonar odometry over RECORDING into a run folder."""
     from hullslam.config import load_config
     from hullslam.config.frontend import FrontendConfig
+    from hullslam.io.recording import skipping_bad_frames
     from hullslam.pipeline import run_odometry
 
     config = load_config(FrontendConfig, config_path, overrides)
-    summary = run_odometry(recording, out, config, progress=_progress(ctx.obj["quiet"]))
+    with skipping_bad_frames(skip_bad_frames):
+        summary = run_odometry(recording, out, config, progress=_progress(ctx.obj["quiet"]))
     click.echo(f"wrote {out}: {summary}")
 
 
@@ -136,19 +181,27 @@ def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path |
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Run folder to write (must not exist or be empty).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override an experiment value, e.g. --set backend.name=dead_reckoning "
-              "(repeatable).")
+              help="Override an experiment value (repeatable), e.g. --set seed=7, or --set "
+              "backend.name=dead_reckoning to run that back-end instead of the file's.")
+@_SKIP_BAD_FRAMES
 @click.pass_context
-def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, ...]) -> None:
-    """Run EXPERIMENT.yaml (dataset, front-ends, back-end) into a run folder; with
-    ``backends:``, every back-end over the same data into RUN/runs/LABEL/, compared in RUN."""
+def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, ...],
+        skip_bad_frames: bool) -> None:
+    """Run EXPERIMENT.yaml into a run folder.
+
+    The dataset (a recording, or a scenario simulated on the fly), the front-ends and the
+    back-end. With several back-ends (backends: in the file) each runs over the same data
+    into RUN/runs/LABEL/, and RUN holds their comparison.
+    """
     from hullslam.config import load_config
     from hullslam.config.experiment import ExperimentConfig
+    from hullslam.io.recording import skipping_bad_frames
     from hullslam.pipeline import run_experiment
 
     config = load_config(ExperimentConfig, experiment, overrides)
-    summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
-                             base_dir=experiment.parent)
+    with skipping_bad_frames(skip_bad_frames):
+        summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
+                                 base_dir=experiment.parent)
     click.echo(f"wrote {out}: {summary}")
 
 
@@ -166,9 +219,12 @@ def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, .
 @click.pass_context
 def sweep(ctx: click.Context, sweep_file: Path, out: Path, scheduler: str | None, workers: int,
           overrides: tuple[str, ...]) -> None:
-    """Run SWEEP.yaml (a base experiment x a grid of overrides x seeds) on Dask, then write
-    the aggregate table. Finished cells are kept: rerun the command to continue or to retry
-    failed cells. Exits with status 1 if a cell failed."""
+    """Run SWEEP.yaml on Dask, then aggregate its cells.
+
+    A sweep is a base experiment x a grid of overrides x seeds. Finished cells are kept:
+    rerun the command to continue or to retry failed cells. Exits with status 1 if a cell
+    failed.
+    """
     from hullslam.sweep import load_sweep, run_sweep
 
     plan = load_sweep(sweep_file, overrides)
@@ -187,33 +243,34 @@ def sweep(ctx: click.Context, sweep_file: Path, out: Path, scheduler: str | None
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder to write (must not exist or be empty).")
 def compare(runs: tuple[Path, ...], out: Path) -> None:
-    """Compare RUN folders side by side: comparison.md/.csv, plots, report.html."""
+    """Compare RUN folders side by side.
+
+    Writes comparison.md and .csv (the metrics side by side), plots and report.html.
+    """
+    from hullslam.text import count
     from hullslam.viz.compare import compare_to_folder
 
     c = compare_to_folder(runs, out)
-    click.echo(f"wrote {out}: {len(c.runs)} runs ({', '.join(c.labels)}), "
-               f"{len(c.rows)} metrics")
+    click.echo(f"wrote {out}: {count(len(c.runs), 'run')} ({', '.join(c.labels)}), "
+               f"{count(len(c.rows), 'metric')}")
     for note in c.notes:
         click.echo(f"note: {note}", err=True)
 
 
-@main.group()
+@main.group(cls=_Group)
 def config() -> None:
     """Inspect configs."""
 
 
 @config.command("dump")
-@click.argument("section", required=False)
-def config_dump(section: str | None) -> None:
-    """Print default configs as YAML: the scenario (or a SECTION of it, e.g. sonar), or
-    ``frontend`` for the front-end config of ``hullslam odometry``."""
-    from hullslam.config import ScenarioConfig, dump_yaml
-    from hullslam.config.base import section_of
-    from hullslam.config.frontend import FrontendConfig
+@click.argument("key", required=False)
+def config_dump(key: str | None) -> None:
+    """Print the defaults of a config, or of one key in it, as YAML.
 
-    head, _, rest = (section or "").partition(".")
-    if head == "frontend":
-        model = section_of(FrontendConfig(), rest or None)
-    else:
-        model = section_of(ScenarioConfig(), section)
-    click.echo(dump_yaml(model), nl=False)
+    KEY: [SCHEMA.]SECTION.NAME... where SCHEMA is scenario (the default: hullslam simulate),
+    experiment (hullslam run), backend (by name: backend.isam2), frontend or sweep; e.g.
+    sonar, sonar.n_beams, experiment.sources, backend.isam2.keyframes, sweep.
+    """
+    from hullslam.config.dump import dump_defaults
+
+    click.echo(dump_defaults(key), nl=False)

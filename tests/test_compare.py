@@ -268,8 +268,9 @@ def test_backend_labels_default_to_names_made_unique(tmp_path):
     ({"backends": [{"name": "isam2"}, {"name": "dead_reckoning",
                                        "keyframes": {"distance_m": 1.0}}]}, (),
      "entry 1 ('dead_reckoning'): keyframes differ from entry 0's"),
-    ({"backends": [{"name": "isam2"}]}, ("--set", "backend.name=dead_reckoning"),
-     "give either 'backend' (one back-end) or 'backends'"),
+    ({"backends": [{"name": "isam2"}]}, ("--set", "backend.batch=true"),
+     "--set backend.batch: the experiment runs several back-ends (backends:); choose one "
+     "with --set backend.name=NAME"),
     ({"sources": {"sonar": True}, "backends": [{"name": "dead_reckoning"},
                                                {"name": "odometry_only"}]}, (),
      "sources.sonar: none of the back-ends uses it"),

@@ -3,12 +3,18 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from hullslam import HullSlamError
 from hullslam.config import ScenarioConfig, dump_yaml, load_config, validate
-from hullslam.config.base import section_of
+from hullslam.config.dump import dump_defaults
+from hullslam.config.experiment import ExperimentConfig
+from hullslam.config.sweep import SweepConfig
+from hullslam.pipeline import check_experiment
 
-SCENARIOS = sorted((Path(__file__).parents[1] / "configs" / "scenarios").glob("*.yaml"))
+ROOT = Path(__file__).parents[1]
+SCENARIOS = sorted((ROOT / "configs" / "scenarios").glob("*.yaml"))
+EXPERIMENTS = ROOT / "configs" / "experiments"
 
 
 def test_defaults_round_trip_through_yaml(tmp_path):
@@ -76,7 +82,97 @@ def test_yaml_is_loaded_safely(tmp_path):
         load_config(ScenarioConfig, path)
 
 
-def test_section_lookup():
-    assert section_of(ScenarioConfig(), "sensors.imu").rate_hz == 100.0
-    with pytest.raises(HullSlamError, match="does not exist"):
-        section_of(ScenarioConfig(), "sonr")
+def test_an_empty_file_is_refused(tmp_path):
+    """An empty scenario would silently simulate the default 30 m mission."""
+    for text in ("", "# only a comment\n"):
+        path = tmp_path / "empty.yaml"
+        path.write_text(text)
+        with pytest.raises(HullSlamError, match=r"empty\.yaml: the file holds no settings"):
+            load_config(ScenarioConfig, path)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["backend.nam=dead_reckoning"], r"^--set backend\.nam=dead_reckoning: unknown key"),
+    (["sonar.n_beams=1"], r"^--set sonar\.n_beams=1: must be greater than or equal to 8$"),
+    (["backend=3"], r"^--set backend=3: must be a valid dictionary"),
+    (["backend={name: isam2, relinearize_skipp: 2}"],
+     r"^--set backend=\{name: isam2, relinearize_skipp: 2\}: backend\.relinearize_skipp: "
+     r"unknown key"),
+    (["dataset.recording=rec"], r"quickstart_isam2\.yaml with --set dataset\.recording=rec: "
+                                r"dataset: give exactly one of"),
+])
+def test_a_bad_override_is_blamed_on_the_option(overrides, message):
+    """The option is named, not the file (which is named when the two only clash)."""
+    model = ScenarioConfig if overrides[0].startswith("sonar") else ExperimentConfig
+    path = None if model is ScenarioConfig else EXPERIMENTS / "quickstart_isam2.yaml"
+    with pytest.raises(HullSlamError, match=message):
+        load_config(model, path, overrides)
+    # A bad value in the file is still the file's.
+    with pytest.raises(HullSlamError, match=r"^.*quickstart_compare\.yaml: backends\.0\.name"):
+        validate(ExperimentConfig, {"dataset": {"recording": "r"}, "backends": [{"name": "x"}]},
+                 str(EXPERIMENTS / "quickstart_compare.yaml"), {"seed": "seed=1"})
+
+
+@pytest.mark.parametrize("name", ["quickstart_compare", "quickstart_isam2"])
+def test_set_backend_name_runs_that_back_end_on_a_quickstart_experiment(name):
+    """The `run --help` example: the override replaces the file's back-end (or list of them);
+    the file's switches set true become automatic, as they named what its back-ends need."""
+    path = EXPERIMENTS / f"{name}.yaml"
+    config = load_config(ExperimentConfig, path, ["backend.name=dead_reckoning"])
+    assert config.backend.name == "dead_reckoning" and config.backends == ()
+    assert all(getattr(config.sources, s) is None for s in ("sonar", "wheels", "imu"))
+    check_experiment(config)  # the start-up checks of `hullslam run` pass
+    # A switch the command line sets keeps its meaning: true is required.
+    config = load_config(ExperimentConfig, path, ["backend.name=dead_reckoning",
+                                                  "sources.wheels=true"])
+    assert config.sources.wheels is True
+    with pytest.raises(HullSlamError, match="sources.wheels: the 'dead_reckoning' back-end "
+                                            "does not use it"):
+        check_experiment(config)
+
+
+def test_set_backend_name_keeps_the_files_settings_of_the_same_back_end():
+    path = EXPERIMENTS / "quickstart_dead_reckoning.yaml"
+    same = load_config(ExperimentConfig, path, ["backend.name=dead_reckoning"])
+    assert same == load_config(ExperimentConfig, path)
+    other = load_config(ExperimentConfig, path, ["backend.name=isam2",
+                                                 "backend.keyframes.distance_m=0.4"])
+    assert other.backend.name == "isam2"
+    assert other.backend.keyframes.distance_m == 0.4  # the override, set after the reset
+    assert other.backend.keyframes.max_interval_s == 2.0  # the default, not the file's dr value
+    assert other.sources.sonar is False  # false stays off
+
+
+def test_config_dump_shows_every_schema_and_dotted_keys():
+    experiment = yaml.safe_load(dump_defaults("experiment"))
+    assert dump_defaults("experiment").startswith("# experiment: the defaults, for hullslam "
+                                                  "run EXPERIMENT.yaml; required: dataset\n")
+    assert experiment["dataset"] == {"recording": None, "scenario": None, "overrides": []}
+    assert experiment["backend"]["name"] == "isam2"
+    assert experiment["frontend"]["sonar_odometry"]["n_f"] == 3
+    backends = yaml.safe_load(dump_defaults("backend"))
+    assert list(backends) == ["isam2", "odometry_only", "dead_reckoning"]
+    assert backends["odometry_only"]["source"] == "wheels"
+    assert yaml.safe_load(dump_defaults("backend.isam2.keyframes")) == \
+        ExperimentConfig.model_fields["backend"].default.keyframes.model_dump()
+    sweep = yaml.safe_load(dump_defaults("sweep"))
+    assert sweep == {"name": "sweep", "base": None, "grid": {}, "seeds": None}
+    assert "required: base" in dump_defaults("sweep")
+    assert SweepConfig.model_fields["base"].is_required()
+    # Dotted keys: a section, or one value as a mapping of its name.
+    assert yaml.safe_load(dump_defaults("sonar.n_beams")) == {"n_beams": 256}
+    assert yaml.safe_load(dump_defaults("frontend.sonar_odometry.n_f")) == {"n_f": 3}
+    assert yaml.safe_load(dump_defaults("sensors.imu"))["rate_hz"] == 100.0
+    assert yaml.safe_load(dump_defaults(None))["sonar"]["n_beams"] == 256
+
+
+@pytest.mark.parametrize("key, message", [
+    ("sonr", r"'scenario\.sonr' does not exist: scenario has no key 'sonr' \(its keys: name, "),
+    ("sonar.foo", r"scenario\.sonar has no key 'foo' \(its keys: fov_deg, n_beams, "),
+    ("sonar.n_beams.x", r"scenario\.sonar\.n_beams is a value, not a section"),
+    ("backend.isam3", r"backend has no key 'isam3' \(its keys: isam2, odometry_only, "),
+    ("experiment.sources.sonr", r"experiment\.sources has no key 'sonr' \(its keys: sonar, "),
+])
+def test_config_dump_of_an_unknown_key_names_where_it_stopped(key, message):
+    with pytest.raises(HullSlamError, match=message):
+        dump_defaults(key)

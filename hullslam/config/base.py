@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -10,13 +11,20 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from hullslam import HullSlamError
 
-M = TypeVar("M", bound=BaseModel)
-
 
 class StrictModel(BaseModel):
     """Base of every config section: unknown keys are errors, values are immutable."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+    @classmethod
+    def prepare_overrides(cls, data: dict[str, Any], overrides: list[tuple[str, Any]]) -> None:
+        """Adapt the file's ``data`` (in place) before the ``overrides`` (dotted key, value) are
+        set in it; nothing here (``ExperimentConfig`` drops a back-end form an override
+        replaces)."""
+
+
+M = TypeVar("M", bound=StrictModel)
 
 
 def read_yaml(path: Path | str) -> Any:
@@ -35,11 +43,17 @@ def read_yaml(path: Path | str) -> Any:
         raise HullSlamError(f"{path}:{where} malformed YAML: {problem}") from None
 
 
-def format_validation_error(exc: ValidationError, data: Any = None, source: str = "") -> str:
-    """One clause per problem: ``source: a.b.c: message``, joined by "; "."""
+def format_validation_error(exc: ValidationError, data: Any = None, source: str = "",
+                            overrides: Mapping[str, str] | None = None) -> str:
+    """One clause per problem: ``source: a.b.c: message``, joined by "; ".
+
+    overrides: dotted key -> the ``--set`` text that set it. A problem at or under such a key
+    is the option's (``--set a.b=x: a.b: message``), one above it the file's and the option's
+    together (``source with --set a.b=x: a: message``); others are the file's.
+    """
     lines = []
     for err in exc.errors():
-        loc = ".".join(_user_path(err["loc"], data))
+        loc = section = ".".join(_user_path(err["loc"], data))
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = "unknown key (misspelled?)"
@@ -49,9 +63,22 @@ def format_validation_error(exc: ValidationError, data: Any = None, source: str 
             msg = (f"must be one of {ctx['expected_tags']}" if "expected_tags" in ctx
                    else "is required")
         msg = msg.replace("Input should be", "must be").replace("Value error, ", "")
-        prefix = f"{source}: " if source else ""
-        lines.append(f"{prefix}{loc or '<root>'}: {msg}")
+        lines.append(_blame(section, loc, msg, source, overrides or {}))
     return "; ".join(lines)
+
+
+def _blame(section: str, loc: str, msg: str, source: str, overrides: Mapping[str, str]) -> str:
+    """``what: loc: msg``, what being the --set option that set the value at ``section``, the
+    file, or both (an option set a value inside it)."""
+    mine = [(key, text) for key, text in overrides.items()
+            if section == key or section.startswith(key + ".")]
+    if mine:
+        key, text = mine[-1]
+        return f"--set {text}: {msg}" if key == loc else f"--set {text}: {loc}: {msg}"
+    inside = [text for key, text in overrides.items() if section and
+              key.startswith(section + ".")]
+    what = f"{source} with --set {inside[-1]}" if inside and source else source
+    return f"{what}: {loc or '<root>'}: {msg}" if what else f"{loc or '<root>'}: {msg}"
 
 
 def _user_path(loc: tuple[Any, ...], data: Any) -> list[str]:
@@ -98,8 +125,10 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
-def validate(model: type[M], data: Any, source: str = "") -> M:
-    """Validate plain data against a model, raising HullSlamError naming every bad field."""
+def validate(model: type[M], data: Any, source: str = "",
+             overrides: Mapping[str, str] | None = None) -> M:
+    """Validate plain data against a model, raising HullSlamError naming every bad field
+    (and the ``--set`` option that set it: ``overrides`` maps dotted key -> option text)."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -107,24 +136,41 @@ def validate(model: type[M], data: Any, source: str = "") -> M:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise HullSlamError(format_validation_error(exc, data, source)) from None
+        raise HullSlamError(format_validation_error(exc, data, source, overrides)) from None
 
 
 def load_config(model: type[M], path: Path | str | None = None,
                 overrides: list[str] | tuple[str, ...] = ()) -> M:
-    """Defaults < file < ``--set`` overrides, validated strictly."""
+    """Defaults < file < ``--set`` overrides, validated strictly.
+
+    A file without any setting (empty, or only comments) is refused: it is a mistake far more
+    often than a wish for the defaults, which need no file (``hullslam config dump``).
+    """
     data: dict[str, Any] = {}
     source = "defaults"
     if path is not None:
         loaded = read_yaml(path)
         source = str(path)
-        if loaded is not None and not isinstance(loaded, dict):
+        if loaded is None:
+            raise HullSlamError(f"{path}: the file holds no settings (it is empty); "
+                                "`hullslam config dump` shows what it can set")
+        if not isinstance(loaded, dict):
             raise HullSlamError(f"{path}: expected a mapping at the top level")
-        data = loaded or {}
-    for item in overrides:
-        key, value = parse_override(item)
+        data = loaded
+    items = [parse_override(item) for item in overrides]
+    apply_overrides(model, data, items)
+    texts = {key: text for (key, _), text in zip(items, overrides, strict=True)}
+    return validate(model, data, source, texts)
+
+
+def apply_overrides(model: type[StrictModel], data: dict[str, Any],
+                    items: Iterable[tuple[str, Any]]) -> None:
+    """Set each (dotted key, value) in ``data``, in order, once the model's
+    ``prepare_overrides`` has adapted the file's data to them."""
+    items = list(items)
+    model.prepare_overrides(data, items)
+    for key, value in items:
         set_dotted(data, key, value)
-    return validate(model, data, source)
 
 
 def dump_yaml(model: BaseModel) -> str:
@@ -132,14 +178,16 @@ def dump_yaml(model: BaseModel) -> str:
     return yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False)
 
 
-def section_of(model: BaseModel, section: str | None) -> BaseModel:
-    """The sub-config at a dotted path (``sonar``, ``sensors.imu``), or the model itself."""
-    node = model
-    for part in (section.split(".") if section else ()):
-        child = getattr(node, part, None) if part in type(node).model_fields else None
-        if not isinstance(child, BaseModel):
-            names = ", ".join(n for n, f in type(node).model_fields.items()
-                              if isinstance(getattr(node, n), BaseModel))
-            raise HullSlamError(f"config section '{section}' does not exist; sections: {names}")
-        node = child
+def lookup(data: Any, key: str | None, root: str) -> Any:
+    """The value at dotted ``key`` in plain config data (all of it for no key). An unknown key
+    is an error naming where the lookup stopped and the keys there (``root``: the data's name,
+    e.g. ``scenario``, printed before the key)."""
+    node, path = data, [root]
+    for part in (key.split(".") if key else ()):
+        if not isinstance(node, dict) or part not in node:
+            there = (f"{'.'.join(path)} is a value, not a section" if not isinstance(node, dict)
+                     else f"{'.'.join(path)} has no key '{part}' (its keys: {', '.join(node)})")
+            raise HullSlamError(f"'{root}.{key}' does not exist: {there}")
+        node = node[part]
+        path.append(part)
     return node

@@ -35,10 +35,11 @@ from __future__ import annotations
 import functools
 import operator
 from pathlib import Path
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import Field, create_model, field_validator, model_serializer, model_validator
 
+from hullslam import HullSlamError
 from hullslam.config.backend import BackendConfig, Isam2Config
 from hullslam.config.base import StrictModel
 from hullslam.config.frontend import FrontendConfig
@@ -195,8 +196,39 @@ class ExperimentConfig(StrictModel):
     def _one_backend_form(self) -> ExperimentConfig:
         if self.backends and "backend" in self.model_fields_set:
             raise ValueError("give either 'backend' (one back-end) or 'backends' (a list of "
-                             "back-ends run over the same data), not both")
+                             "back-ends run over the same data), not both (to run one "
+                             "back-end of a 'backends' experiment: --set backend.name=NAME)")
         return self
+
+    @classmethod
+    def prepare_overrides(cls, data: dict[str, Any], overrides: list[tuple[str, Any]]) -> None:
+        """An override that names the back-end (``backend.name=NAME`` or a whole ``backend``)
+        replaces the file's back-end: the file's ``backends:`` list is dropped, and when the
+        name changes so are its ``backend:`` settings (another back-end's), and its source
+        switches set true become automatic (null), as they said what the file's back-end
+        needs. Switches the overrides set keep their meaning."""
+        keys = [k for k, _ in overrides]
+        names = [v.get("name") if isinstance(v, dict) else None if k == "backend" else v
+                 for k, v in overrides if k in ("backend", "backend.name")]
+        if not names:
+            inside = next((k for k in keys if k.startswith("backend.")), None)
+            if inside is not None and "backends" in data:
+                raise HullSlamError(f"--set {inside}: the experiment runs several back-ends "
+                                    "(backends:); choose one with --set backend.name=NAME, or "
+                                    "change the entry in the file")
+            return
+        old = data.get("backend")
+        old_name = (old.get("name") if isinstance(old, dict) else None) or (
+            None if "backends" in data else cls.model_fields["backend"].default.name)
+        data.pop("backends", None)
+        if names[-1] == old_name:
+            return
+        data.pop("backend", None)
+        sources = data.get("sources")
+        if isinstance(sources, dict) and "sources" not in keys:
+            for name in SOURCE_NAMES:
+                if sources.get(name) is True and f"sources.{name}" not in keys:
+                    sources[name] = None
 
     @model_serializer(mode="wrap")
     def _dump_one_form(self, handler):
