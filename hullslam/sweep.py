@@ -4,7 +4,10 @@
 DIR/
   sweep.json         what DIR was made from: the base experiment as written, the --set
                      overrides, every cell id -> its overrides (a rerun must agree with it)
-  cells.csv          id, status (done | failed | pending), the grid values and seed, error
+  cells.csv          id, status (done | failed | pending), the grid values and seed, error;
+                     rewritten as cells finish
+  recordings/<name>/ the recording of each simulated dataset, one per scenario config and
+                     seed, shared by every cell that runs on it
   cells/<id>/        one run folder per cell (``hullslam run``), written by the worker
   failed/<id>.json   a failed cell: its overrides, the error and the traceback
   aggregate.csv      per group and metric: n, mean, std, worst (long format)
@@ -15,8 +18,14 @@ A cell id is a slug of its overrides plus a hash of them (``name-isam2__n_f-2__s
 so it names the same experiment on every rerun. Run folders appear atomically (``RunWriter``),
 so an existing ``cells/<id>/`` is complete and never recomputed: rerunning the same command after
 a kill continues where it stopped, and retries the failed cells. A rerun whose base experiment
-(as written), ``--set`` or cell overrides differ from sweep.json is refused; the files the
-experiment points to (scenario, recording) are not compared.
+(as written), ``--set`` or cell overrides differ from sweep.json is refused, and so is one that
+lacks some of the cells DIR holds (another sweep); one that adds cells (more seeds or grid
+values) continues DIR. The files the experiment points to (scenario, recording) are not
+compared.
+
+A cell whose dataset is a scenario runs on the shared recording of its scenario config (the
+file with the experiment's ``dataset.overrides`` and seed): it is simulated once, before the
+first cell that needs it, and the cell's experiment names it as its ``dataset.recording``.
 
 Workers write their run folders themselves, so an external cluster (``--scheduler``) must see
 DIR and the experiment's files at the same paths (a shared filesystem). One sweep at a time per
@@ -47,8 +56,16 @@ from pathlib import Path
 from typing import Any
 
 from hullslam import HullSlamError
-from hullslam.config.base import load_config, parse_override, read_yaml, set_dotted, validate
+from hullslam.config.base import (
+    apply_overrides,
+    dump_yaml,
+    load_config,
+    parse_override,
+    read_yaml,
+    validate,
+)
 from hullslam.config.experiment import ExperimentConfig
+from hullslam.config.schema import ScenarioConfig
 from hullslam.config.sweep import SweepConfig, overlaps
 from hullslam.evaluation.metrics import Metric, read_metrics
 from hullslam.pipeline import (
@@ -56,6 +73,7 @@ from hullslam.pipeline import (
     check_experiment,  # run_experiment's start-up check
     run_experiment,
 )
+from hullslam.text import count
 
 # Direction of a metric for the "worst" column, by name: larger is better for these ...
 HIGHER_IS_BETTER = ("accepted", "precision", "recall", "f1", "inlier")
@@ -75,6 +93,7 @@ class Cell:
     overrides: tuple[tuple[str, Any], ...]  # (dotted key, value): grid keys in file order, seed
     data: dict[str, Any]  # the experiment as plain data: base < overrides < --set
     config: ExperimentConfig  # ``data`` validated
+    recording: str | None = None  # its simulated dataset: the folder name in DIR/recordings/
 
 
 @dataclass(frozen=True)
@@ -87,6 +106,9 @@ class Sweep:
     base_data: dict[str, Any]  # the base experiment as written
     cli_overrides: tuple[tuple[str, Any], ...]  # --set on the sweep command line
     cells: tuple[Cell, ...]
+    # The simulated datasets: folder name in DIR/recordings/ -> the scenario config (plain
+    # data) that makes it.
+    recordings: dict[str, dict[str, Any]]
 
     @property
     def group_keys(self) -> tuple[str, ...]:
@@ -119,8 +141,8 @@ class SweepResult:
     notes: tuple[str, ...] = ()
 
     def summary(self) -> str:
-        text = (f"{self.total} cells: {self.done} done, {self.failed} failed, {self.skipped} "
-                f"skipped (already done); {self.out / 'aggregate.md'}")
+        text = (f"{count(self.total, 'cell')}: {self.done} done, {self.failed} failed, "
+                f"{self.skipped} skipped (already done); {self.out / 'aggregate.md'}")
         if self.failed:
             text += f"; errors in {self.out / 'failed'}"
         return text
@@ -151,23 +173,49 @@ def load_sweep(path: Path | str, overrides: Iterable[str] = ()) -> Sweep:
     seeds = config.seed_values()
     if seeds is not None:
         axes.append([("seed", s) for s in seeds])
-    cells = []
+    cells, recordings = [], {}
+    scenarios: dict[tuple[Path, tuple[str, ...]], tuple[ScenarioConfig, str]] = {}
     for combo in itertools.product(*axes):
         cell_name = " ".join(f"{k}={_text(v)}" for k, v in combo) or "base"
         data = copy.deepcopy(base_data)
-        for key, value in combo:
+        for key, _ in combo:
             _check_sections(data, key, f"{path}: grid {key}")
-            set_dotted(data, key, value)
-        for key, value in cli:
-            set_dotted(data, key, value)
+        apply_overrides(ExperimentConfig, data, [*combo, *cli])
         where = f"{path}: cell {cell_name}"
         cfg = validate(ExperimentConfig, data, where)
         try:
             check_experiment(cfg)
         except HullSlamError as exc:
             raise HullSlamError(f"{where}: {exc}") from None
-        cells.append(Cell(cell_id(combo), tuple(combo), data, cfg))
-    return Sweep(path, config, base_path, base_data, cli, tuple(cells))
+        name = None
+        if cfg.dataset.scenario is not None:
+            name, scenario = _shared_recording(cfg, base_path.parent, scenarios, where)
+            recordings.setdefault(name, scenario)
+        cells.append(Cell(cell_id(combo), tuple(combo), data, cfg, name))
+    return Sweep(path, config, base_path, base_data, cli, tuple(cells), recordings)
+
+
+def _shared_recording(config: ExperimentConfig, base_dir: Path,
+                      scenarios: dict[tuple[Path, tuple[str, ...]], tuple[ScenarioConfig, str]],
+                      where: str) -> tuple[str, dict[str, Any]]:
+    """The recording a cell with a scenario dataset runs on: its folder name in
+    DIR/recordings/ (scenario name, seed and a hash of the scenario config) and the scenario
+    config as plain data, the one ``hullslam run`` would simulate (the file, the dataset's
+    overrides, the experiment's seed). ``scenarios`` caches the file with its overrides."""
+    ds = config.dataset.resolved(base_dir)
+    key = (ds.scenario, ds.overrides)
+    if key not in scenarios:
+        try:
+            scenario = load_config(ScenarioConfig, ds.scenario, ds.overrides)
+        except HullSlamError as exc:
+            raise HullSlamError(f"{where}: dataset.scenario: {exc}") from None
+        scenarios[key] = scenario, hashlib.sha1(dump_yaml(scenario).encode()).hexdigest()
+    scenario, digest = scenarios[key]
+    if config.seed is not None:
+        scenario = scenario.model_copy(update={"seed": config.seed})
+    tag = hashlib.sha1(f"{digest} {scenario.seed}".encode()).hexdigest()[:8]
+    return (f"{_slug(scenario.name)[:40]}__seed-{scenario.seed}__{tag}",
+            scenario.model_dump(mode="json"))
 
 
 def cell_id(overrides: Iterable[tuple[str, Any]]) -> str:
@@ -210,7 +258,8 @@ def _check_sections(data: dict[str, Any], key: str, where: str) -> None:
 
 
 # --- running -------------------------------------------------------------------------------
-def run_cell(data: dict[str, Any], out: str, base_dir: str) -> CellResult:
+def run_cell(data: dict[str, Any], out: str, base_dir: str, dataset_error: str = ""
+             ) -> CellResult:
     """Run one cell's experiment (``data``, an ExperimentConfig as plain data, validated here)
     into the run folder ``out``, in a Dask worker process.
 
@@ -218,21 +267,50 @@ def run_cell(data: dict[str, Any], out: str, base_dir: str) -> CellResult:
     as they are (a pickled pydantic model would carry its classes by value). It does not raise
     for a failing experiment: the error and its traceback come back in the result, so one bad
     cell does not stop a sweep. An existing ``out`` is complete (run folders appear
-    atomically) and is left alone.
+    atomically) and is left alone. dataset_error: why the cell's shared recording could not be
+    simulated (see :func:`simulate_shared`; the cell fails with it).
     """
     t0 = time.perf_counter()
     host = f"{platform.node()}:{os.getpid()}"
     name = Path(out).name
     if Path(out).exists():
         return CellResult(name, "skipped", 0.0, host=host)
+    if dataset_error:
+        return CellResult(name, "failed", 0.0, error=dataset_error, host=host)
     try:
         config = validate(ExperimentConfig, data, out)
         summary = run_experiment(config, out, base_dir=base_dir)
     except Exception as exc:  # noqa: BLE001 (any failure of a cell is recorded, not raised)
-        error = str(exc) if isinstance(exc, HullSlamError) else f"{type(exc).__name__}: {exc}"
-        return CellResult(name, "failed", time.perf_counter() - t0, error=error,
+        return CellResult(name, "failed", time.perf_counter() - t0, error=_one_line(exc),
                           traceback=traceback.format_exc(), host=host)
     return CellResult(name, "done", time.perf_counter() - t0, summary=summary, host=host)
+
+
+def simulate_shared(scenario: dict[str, Any], out: str) -> str:
+    """Simulate a scenario config (plain data) into the recording folder ``out`` unless it is
+    there (recordings appear atomically), in a Dask worker process; returns "" or, when the
+    simulation failed, the error for the cells that need the recording."""
+    from hullslam.sim.scenario import simulate_recording
+
+    if Path(out).exists():
+        return ""
+    try:
+        simulate_recording(validate(ScenarioConfig, scenario, out), out)
+    except Exception as exc:  # noqa: BLE001 (the cells that need it fail with this error)
+        return f"its recording {out} could not be simulated: {_one_line(exc)}"
+    return ""
+
+
+def _one_line(exc: Exception) -> str:
+    return str(exc) if isinstance(exc, HullSlamError) else f"{type(exc).__name__}: {exc}"
+
+
+def cell_data(cell: Cell, out: Path) -> dict[str, Any]:
+    """The experiment a cell runs: its data, with a simulated dataset replaced by its shared
+    recording in ``out``/recordings/."""
+    if cell.recording is None:
+        return cell.data
+    return {**cell.data, "dataset": {"recording": str(out / "recordings" / cell.recording)}}
 
 
 def check_address(scheduler: str) -> None:
@@ -293,45 +371,53 @@ def run_sweep(sweep: Sweep, out: Path | str, workers: int = 1, scheduler: str | 
     out = Path(out).resolve()
     if scheduler is not None:
         check_address(scheduler)
-    known = _check_out(sweep, out)
+    _check_out(sweep, out)
     record = {"name": sweep.config.name, "sweep_file": str(sweep.path.resolve()),
               "base_file": str(sweep.base_path), "base": _plain(sweep.base_data),
               "set": _plain(dict(sweep.cli_overrides)),
-              "cells": known | {c.id: _plain(dict(c.overrides)) for c in sweep.cells}}
+              "cells": {c.id: _plain(dict(c.overrides)) for c in sweep.cells},
+              "recordings": {c.id: c.recording for c in sweep.cells if c.recording}}
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "sweep.json", json.dumps(record, indent=1) + "\n")
     cells_dir = out / "cells"
     todo = [c for c in sweep.cells if not (cells_dir / c.id).is_dir()]
     skipped = len(sweep.cells) - len(todo)
-    _write_cells_csv(sweep, out)
+    table = CellsTable(sweep, out)
     counts = {"done": 0, "failed": 0, "skipped": 0}
     if todo:
         from distributed import as_completed
 
         cells_dir.mkdir(exist_ok=True)
+        (out / "recordings").mkdir(exist_ok=True)
         with dask_client(workers, scheduler) as client:
-            futures = {client.submit(run_cell, c.data, str(cells_dir / c.id),
-                                     str(sweep.base_path.parent), pure=False): c for c in todo}
+            simulated = {name: client.submit(simulate_shared, sweep.recordings[name],
+                                             str(out / "recordings" / name), pure=False)
+                         for name in dict.fromkeys(c.recording for c in todo if c.recording)}
+            futures = {client.submit(run_cell, cell_data(c, out), str(cells_dir / c.id),
+                                     str(sweep.base_path.parent),
+                                     simulated[c.recording] if c.recording else "",
+                                     pure=False): c for c in todo}
             for future in progress(as_completed(list(futures), loop=client.loop), len(futures),
                                    "cells"):
                 cell = futures[future]
                 result = _result_of(future, cell)
                 _record(out, cell, result)
                 counts[result.status] += 1
+                table.update(cell, result)
     notes = write_aggregate(sweep, out)
-    _write_cells_csv(sweep, out)
+    table.write()
     return SweepResult(out, len(sweep.cells), counts["done"], counts["failed"],
                        skipped + counts["skipped"], tuple(notes))
 
 
-def _check_out(sweep: Sweep, out: Path) -> dict[str, Any]:
-    """The cells already recorded in ``out``; raises when ``out`` holds anything else."""
+def _check_out(sweep: Sweep, out: Path) -> None:
+    """Raise unless ``out`` is new, empty, or holds this sweep (or one with fewer cells)."""
     index = out / "sweep.json"
     if not index.is_file():
         if out.exists() and (not out.is_dir() or any(out.iterdir())):
             raise HullSlamError(f"{out}: exists and holds no sweep.json; choose another --out "
                                 "or remove it")
-        return {}
+        return
     try:
         previous = json.loads(index.read_text())
         base, sets, cells = previous["base"], previous["set"], previous["cells"]
@@ -351,7 +437,15 @@ def _check_out(sweep: Sweep, out: Path) -> dict[str, Any]:
         if before is not None and before != _plain(dict(cell.overrides)):
             raise HullSlamError(f"{out}: cell {cell.id} was {_canonical(before)}, this sweep "
                                 f"makes it {_canonical(dict(cell.overrides))}; {advice}")
-    return cells
+    ids = {c.id for c in sweep.cells}
+    strays = [i for i in cells if i not in ids]
+    if strays:
+        raise HullSlamError(
+            f"{out} holds another sweep ('{previous.get('name', '?')}' from "
+            f"{previous.get('sweep_file', '?')}): {count(len(strays), 'cell')} of it "
+            f"({_canonical(cells[strays[0]])}{', ...' if len(strays) > 1 else ''}) "
+            f"{'is' if len(strays) == 1 else 'are'} not in {sweep.path}; {advice} (a sweep "
+            "may only add cells to a folder: more seeds or grid values)")
 
 
 def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
@@ -412,14 +506,37 @@ def _status(out: Path, cell: Cell) -> tuple[str, str]:
     return "pending", ""
 
 
-def _write_cells_csv(sweep: Sweep, out: Path) -> None:
-    swept = [*sweep.group_keys, *(["seed"] if sweep.config.seeds is not None else [])]
-    rows = []
-    for cell in sweep.cells:
-        values = dict(cell.overrides)
-        status, error = _status(out, cell)
-        rows.append([cell.id, status, *(_text(values[k]) for k in swept), error])
-    write_atomic(out / "cells.csv", _csv(["id", "status", *swept, "error"], rows))
+class CellsTable:
+    """DIR/cells.csv: the status of every cell, kept here and rewritten as cells finish.
+
+    A rewrite takes time in proportion to the number of cells, so after one, the next waits
+    until 20 times its duration has passed (on a sweep of many short cells a rewrite covers a
+    few of them; otherwise every cell is written as it finishes). ``write`` forces one."""
+
+    def __init__(self, sweep: Sweep, out: Path):
+        self.sweep, self.out = sweep, out
+        self.status = {c.id: _status(out, c) for c in sweep.cells}
+        self.next_write = 0.0
+        self.write()
+
+    def update(self, cell: Cell, result: CellResult) -> None:
+        """Record a worker's result (a skipped cell was done already)."""
+        self.status[cell.id] = (("failed", result.error) if result.status == "failed" else
+                                ("done", ""))
+        if time.monotonic() >= self.next_write:
+            self.write()
+
+    def write(self) -> None:
+        t0 = time.monotonic()
+        swept = [*self.sweep.group_keys,
+                 *(["seed"] if self.sweep.config.seeds is not None else [])]
+        rows = []
+        for cell in self.sweep.cells:
+            values = dict(cell.overrides)
+            status, error = self.status[cell.id]
+            rows.append([cell.id, status, *(_text(values[k]) for k in swept), error])
+        write_atomic(self.out / "cells.csv", _csv(["id", "status", *swept, "error"], rows))
+        self.next_write = time.monotonic() + 20.0 * (time.monotonic() - t0)
 
 
 # --- aggregation ---------------------------------------------------------------------------
@@ -510,9 +627,10 @@ def write_aggregate(sweep: Sweep, out: Path) -> list[str]:
     grid = [f"`{k}` in {_text(v)}" for k, v in sweep.config.grid.items()]
     seeds = sweep.config.seed_values()
     if seeds is not None:
-        grid.append(f"{len(seeds)} seeds {_text(seeds) if len(seeds) <= 10 else ''}".strip())
+        grid.append(f"{count(len(seeds), 'seed')} {_text(seeds) if len(seeds) <= 10 else ''}"
+                    .strip())
     lines = [f"# {sweep.config.name}: aggregate", "",
-             f"Base experiment `{sweep.base_path.name}`; {len(sweep.cells)} cells: "
+             f"Base experiment `{sweep.base_path.name}`; {count(len(sweep.cells), 'cell')}: "
              f"{statuses.count('done')} done, {statuses.count('failed')} failed, "
              f"{statuses.count('pending')} pending. Grid: {'; '.join(grid) or 'none'}.",
              "",

@@ -79,9 +79,13 @@ def test_sweep_runs_cells_on_a_local_cluster_and_aggregates_their_metrics(world,
         f"2 cells: 2 done, 0 failed, 0 skipped (already done); {out / 'aggregate.md'}")
     cells = read_csv(out / "cells.csv")
     assert [(c["seed"], c["status"]) for c in cells] == [("1", "done"), ("2", "done")]
-    for c in cells:  # each cell simulated its own seed
-        info = json.loads((out / "cells" / c["id"] / "run.json").read_text())
-        assert info["seed"] == int(c["seed"])
+    for c in cells:  # each cell ran on the recording of its own seed, simulated in recordings/
+        saved = yaml.safe_load((out / "cells" / c["id"] / "config.yaml").read_text())
+        rec = Path(saved["dataset"]["recording"])
+        assert rec.parent == out / "recordings" and saved["seed"] == int(c["seed"])
+        assert yaml.safe_load((rec / "truth" / "scenario.yaml").read_text())["seed"] == \
+            int(c["seed"])
+        assert not (out / "cells" / c["id"] / "recording").exists()
 
     table = {(r["run"], r["metric"]): r for r in read_csv(out / "aggregate.csv")}
     assert {run for run, _ in table} == {"isam2", "dead_reckoning"}
@@ -141,8 +145,11 @@ def test_a_rerun_after_an_interruption_keeps_finished_cells_and_runs_the_rest(
     finished = {p.name: (p / "metrics.json").stat() for p in (out / "cells").iterdir()
                 if p.is_dir() and not p.name.startswith(".")}
     assert 1 <= len(finished) < 4
+    # cells.csv follows the cells as they finish: the recorded one is done, even after a kill.
     status = {c["id"]: c["status"] for c in read_csv(out / "cells.csv")}
-    assert sorted(status.values()) == ["pending"] * 4  # written before the work started
+    done = [i for i, s in status.items() if s == "done"]
+    assert len(done) == 1 and done[0] in finished
+    assert sorted(status.values()) == ["done"] + ["pending"] * 3
 
     address, _ = cluster
     result = run_sweep(load_sweep(path), out, scheduler=address)
@@ -207,6 +214,56 @@ def test_a_failing_cell_is_recorded_the_others_finish_and_a_rerun_retries_it(
     (tmp_path / "other" / "data.txt").write_text("x")
     with pytest.raises(HullSlamError, match="holds no sweep.json"):
         run_sweep(load_sweep(path), tmp_path / "other")
+
+
+def test_cells_of_one_scenario_and_seed_share_one_recording(world, tmp_path, cluster):
+    """Two grid values x one seed on a scenario: one simulation, both cells read it."""
+    address, _ = cluster
+    base = {"name": "tiny", "dataset": {"scenario": str(world / "tiny.yaml")},
+            "sources": NO_SONAR, "backend": WHEELS_ONLY}
+    path = sweep_file(tmp_path, base, grid={"backend.keyframes.distance_m": [0.3, 0.5]},
+                      seeds=[4])
+    sweep = load_sweep(path)
+    assert len({c.recording for c in sweep.cells}) == 1
+    out = tmp_path / "out"
+    result = run_sweep(sweep, out, scheduler=address)
+    assert (result.done, result.failed) == (2, 0)
+    recordings = [p for p in (out / "recordings").iterdir() if not p.name.startswith(".")]
+    assert [p.name for p in recordings] == [sweep.cells[0].recording]
+    assert recordings[0].name.startswith("tiny_run__seed-4__")
+    for cell in sweep.cells:
+        saved = yaml.safe_load((out / "cells" / cell.id / "config.yaml").read_text())
+        assert saved["dataset"]["recording"] == str(recordings[0])
+    # The same recording as `hullslam simulate` with that seed, bit for bit.
+    own = tmp_path / "own"
+    assert cli("simulate", str(world / "tiny.yaml"), "--out", str(own), "--seed", "4"
+               ).exit_code == 0
+    for f in ("frames.csv", "wheels.csv", "frames/000010.png"):
+        assert (own / f).read_bytes() == (recordings[0] / f).read_bytes(), f
+    record = json.loads((out / "sweep.json").read_text())
+    assert set(record["recordings"].values()) == {recordings[0].name}
+
+
+def test_a_folder_of_another_sweep_is_refused_and_one_may_add_cells(world, tmp_path,
+                                                                     cluster):
+    address, _ = cluster
+    base = {"name": "tiny", "dataset": {"recording": str(world / "rec")}, "sources": NO_SONAR,
+            "backend": WHEELS_ONLY}
+    first = sweep_file(tmp_path / "a", base, grid={"backend.keyframes.distance_m": [0.3]})
+    out = tmp_path / "out"
+    assert run_sweep(load_sweep(first), out, scheduler=address).done == 1
+    before = (out / "sweep.json").read_text()
+    # Other grid values, same base: its cells would leave the old one as a stray.
+    other = sweep_file(tmp_path / "b", base, grid={"backend.keyframes.distance_m": [0.4]})
+    with pytest.raises(HullSlamError, match=r"holds another sweep \('test' from .*a/sweep\.yaml"
+                                            r"\): 1 cell of it \(\{\"backend\.keyframes\."
+                                            r"distance_m\": 0\.3\}\) is not in .*b/sweep\.yaml"):
+        run_sweep(load_sweep(other), out, scheduler=address)
+    assert (out / "sweep.json").read_text() == before
+    # Adding a value keeps the finished cell and runs the new one.
+    more = sweep_file(tmp_path / "c", base, grid={"backend.keyframes.distance_m": [0.3, 0.4]})
+    result = run_sweep(load_sweep(more), out, scheduler=address)
+    assert (result.total, result.done, result.skipped) == (2, 1, 1)
 
 
 @pytest.mark.parametrize("sweep, overrides, message", [
