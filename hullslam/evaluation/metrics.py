@@ -261,11 +261,13 @@ _DESCRIPTIONS = {
     "depth_error_rms_m": "depth error in the ship frame: RMS",
     "depth_error_max_m": "depth error in the ship frame: max",
     "hull_height_max_m": "largest estimated height above the hull surface",
-    "depth_offset_est_m": "the depth sensor's offset (reading - true depth) as estimated by iSAM2",
-    "wheel_scale_est_final_pct": "the wheels' over-read (creep) as estimated by iSAM2, at the "
-                                 "last keyframe (100 s, wheels = (1 + s) x true motion)",
+    "depth_offset_est_m": "the depth sensor's offset (reading - true depth) as estimated by "
+                          "iSAM2",
+    "wheel_scale_est_final_pct": "the wheels' over-read (creep) as estimated by iSAM2 at the "
+                                 "last keyframe, in % of the true motion: s x 100 where the "
+                                 "wheels read (1 + s) x the true motion",
     "wheel_scale_est_mean_pct": "the wheels' over-read (creep) as estimated by iSAM2, mean over "
-                                "the keyframes (100 s)",
+                                "the keyframes, in % of the true motion (s x 100 as above)",
 }
 _PATTERNS = (
     (r"ate_se2_(rmse|max)_m", "absolute trajectory error, plate x-y, after SE(2) alignment "

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.spatial.transform import Rotation
 
 from hullslam.config.base import dump_yaml
@@ -17,7 +18,13 @@ from hullslam.io.recording import HullFile, RecordingWriter, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.appearance import Appearance
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
-from hullslam.sim.sensors import simulate_depth, simulate_imu, simulate_wheels
+from hullslam.sim.sensors import (
+    depth_offset,
+    mission_creep,
+    simulate_depth,
+    simulate_imu,
+    simulate_wheels,
+)
 from hullslam.sim.sonar import SonarRenderer
 from hullslam.trajectory import Trajectory, planar_quat
 
@@ -48,6 +55,8 @@ class SimulatedMission:
     imu: ImuSeries
     depth: DepthSeries
     frame_t: np.ndarray  # (K,) s, sonar frame times
+    creep: np.ndarray  # (len(motion.t), 3) the wheels' creep (front, left, right), fraction
+    depth_offset_m: float  # the depth sensor's offset, reading - true depth
 
     @property
     def frame_motion(self) -> MotionTruth:
@@ -76,11 +85,14 @@ def simulate_mission(config: ScenarioConfig,
     hull = config.hull.build()
     objects = build_objects(config.world, hull)
     motion = simulate_motion(config, rngs["motion"])
-    wheels, failures = simulate_wheels(motion, config, rngs["wheels"])
+    creep = mission_creep(motion, config, rngs["wheels"])
+    wheels, failures = simulate_wheels(motion, config, rngs["wheels"], creep)
     imu = simulate_imu(motion, hull, config, rngs["imu"])
-    depth = simulate_depth(motion, hull, config, rngs["depth"])
+    offset = depth_offset(config, rngs["depth"])
+    depth = simulate_depth(motion, hull, config, rngs["depth"], offset)
     frame_t = np.arange(0.0, motion.t[-1] + 1e-9, 1.0 / config.sonar.rate_hz)
-    return SimulatedMission(config, hull, objects, motion, wheels, failures, imu, depth, frame_t)
+    return SimulatedMission(config, hull, objects, motion, wheels, failures, imu, depth, frame_t,
+                            creep, offset)
 
 
 def _identity(iterable: Iterable, total: int, label: str) -> Iterable:
@@ -123,6 +135,13 @@ def simulate_recording(config: ScenarioConfig, out: Path | str,
         writer.write_truth_rows("encoder_failures.csv", ["sensor", "mode", "t_start", "t_end"],
                                 [[f["sensor"], f["mode"], f["t_start"], f["t_end"]]
                                  for f in mission.wheel_failures])
+        creep_pct = 100.0 * np.column_stack([np.interp(m.t, mission.motion.t, c)
+                                             for c in mission.creep.T])
+        writer.write_truth_table("wheel_creep.csv", {
+            "t": m.t, "front_pct": creep_pct[:, 0], "left_pct": creep_pct[:, 1],
+            "right_pct": creep_pct[:, 2]})
+        writer.write_truth_text("sensor_errors.yaml", yaml.safe_dump(
+            {"depth_offset_m": mission.depth_offset_m}))
         writer.write_truth_text("scenario.yaml", dump_yaml(config))
         writer.commit()
     distance = float(mission.motion.distance[-1])

@@ -40,8 +40,18 @@ def wheel_creep(n: int, dt_s: float, config: CreepConfig, rng: np.random.Generat
     return 0.01 * (constant[None, :] + walk)
 
 
+def mission_creep(motion: MotionTruth, config: ScenarioConfig, rng: np.random.Generator
+                  ) -> np.ndarray:
+    """The wheels' creep over a mission (``world.creep``), shape (len(motion.t), 3): front,
+    left, right at the motion samples, as a fraction."""
+    dt_truth = np.diff(motion.t)
+    return wheel_creep(len(motion.t), float(dt_truth[0]) if len(dt_truth) else 1.0,
+                       config.world.creep, rng)
+
+
 def simulate_wheels(
-    motion: MotionTruth, config: ScenarioConfig, rng: np.random.Generator
+    motion: MotionTruth, config: ScenarioConfig, rng: np.random.Generator,
+    creep: np.ndarray | None = None,
 ) -> tuple[WheelSeries, list[dict[str, str | float]]]:
     """Wheel and steering encoder readings and the encoder failure intervals.
 
@@ -55,6 +65,8 @@ def simulate_wheels(
     Failures from ``events.encoder_failures`` over [t_start_s, t_end_s): ``stuck`` holds the
     last value before the failure, ``zero`` reads 0, ``dropout`` reads NaN.
 
+    creep: the wheels' creep (:func:`mission_creep`), drawn from ``rng`` first when not given.
+
     Returns:
         The series and the failures as dicts {sensor, mode, t_start, t_end} (s) for truth/.
     """
@@ -62,8 +74,7 @@ def simulate_wheels(
     t = sample_times(motion, wc.rate_hz)
     pulse_m = 2.0 * math.pi * config.robot.wheel_radius_m / wc.pulses_per_rev
     dt_truth = np.diff(motion.t)
-    creep = wheel_creep(len(motion.t), float(dt_truth[0]) if len(dt_truth) else 1.0,
-                        config.world.creep, rng)
+    creep = mission_creep(motion, config, rng) if creep is None else creep
     columns: dict[str, np.ndarray] = {}
     for i, name in enumerate(("v_front", "v_left", "v_right")):
         # Wheel speeds are held over each motion step: the turned distance is piecewise linear.
@@ -188,14 +199,22 @@ def _bias(n: int, dt_s: float, stability: float, tau_s: float,
 
 
 # --- depth ---------------------------------------------------------------------------------
+def depth_offset(config: ScenarioConfig, rng: np.random.Generator) -> float:
+    """The depth sensor's offset for a mission (m, reading - true depth): drawn with sigma =
+    total_error_fs_pct % of the full scale / 3 (the total error as a 3-sigma bound)."""
+    dc = config.sensors.depth
+    return float(rng.normal(0.0, dc.total_error_fs_pct * (dc.full_scale_m / 100.0) / 3.0))
+
+
 def simulate_depth(
-    motion: MotionTruth, hull: Hull, config: ScenarioConfig, rng: np.random.Generator
+    motion: MotionTruth, hull: Hull, config: ScenarioConfig, rng: np.random.Generator,
+    offset_m: float | None = None,
 ) -> DepthSeries:
     """Depth (m, = -z in the ship frame) of the sensor at the body lever arm.
 
     The sensor sits at (lever_x_m, lever_y_m, lever_z_m) in the body frame. Errors: white noise
-    with sigma accuracy_fs_pct % of the full scale, and one constant offset per mission drawn
-    with sigma = total_error_fs_pct % of the full scale / 3 (the total error as a 3-sigma bound).
+    with sigma accuracy_fs_pct % of the full scale, and one constant offset per mission
+    (``offset_m``; :func:`depth_offset` draws it from ``rng`` first when not given).
     """
     dc = config.sensors.depth
     t = sample_times(motion, dc.rate_hz)
@@ -204,6 +223,6 @@ def simulate_depth(
     lever_b = np.array([dc.lever_x_m, dc.lever_y_m, dc.lever_z_m])
     depth = -(p + sRb @ lever_b)[:, 2]
     pct_m = dc.full_scale_m / 100.0  # 1 % of the full scale, in m
-    offset = rng.normal(0.0, dc.total_error_fs_pct * pct_m / 3.0)
+    offset = depth_offset(config, rng) if offset_m is None else offset_m
     depth = depth + offset + rng.normal(0.0, dc.accuracy_fs_pct * pct_m, len(t))
     return DepthSeries(t=t, depth=depth)

@@ -58,17 +58,33 @@ _SCRIPT = """
 
 
 @dataclass(frozen=True)
+class Link:
+    """A table cell that links to a file (e.g. another report), relative to the report."""
+
+    text: str
+    target: Path
+
+
+@dataclass(frozen=True)
 class ReportSection:
     """One section of a report: a heading, an optional table, figures and notes."""
 
     heading: str
     columns: tuple[str, ...] = ()
-    rows: tuple[tuple[str, ...], ...] = ()   # table cells, already formatted
+    rows: tuple[tuple[str | Link, ...], ...] = ()   # table cells, already formatted
     figures: tuple[Path, ...] = ()           # PNG files; linked relative to the report
     notes: tuple[str, ...] = ()
 
 
-def _table(section: ReportSection) -> list[str]:
+def _cell(cell: str | Link, report_dir: Path) -> str:
+    if isinstance(cell, Link):
+        href = Path(os.path.relpath(Path(cell.target).resolve(), report_dir.resolve()))
+        return (f'<a href="{html.escape(quote(href.as_posix()), quote=True)}">'
+                f"{html.escape(cell.text)}</a>")
+    return html.escape(str(cell))
+
+
+def _table(section: ReportSection, report_dir: Path) -> list[str]:
     if not section.rows:
         return []
     width = len(section.columns) if section.columns else len(section.rows[0])
@@ -82,7 +98,8 @@ def _table(section: ReportSection) -> list[str]:
                                            for c in section.columns) + "</tr></thead>")
     out.append("<tbody>")
     for row in section.rows:
-        out.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>")
+        out.append("<tr>" + "".join(f"<td>{_cell(c, report_dir)}</td>" for c in row) +
+                   "</tr>")
     out.append("</tbody></table>")
     return out
 
@@ -113,7 +130,7 @@ def write_html_report(path: Path, title: str, sections: Sequence[ReportSection])
     body = [f"<h1>{html.escape(title)}</h1>"]
     for section in sections:
         body.append(f"<section><h2>{html.escape(section.heading)}</h2>")
-        body.extend(_table(section))
+        body.extend(_table(section, report_dir))
         body.extend(_figure(f, report_dir) for f in section.figures)
         if section.notes:
             body.append('<ul class="notes">' + "".join(f"<li>{html.escape(n)}</li>"

@@ -12,71 +12,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch, Rectangle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from hullslam.evaluation.metrics import path_length  # noqa: E402
-from hullslam.hull.objects import LINE_TYPES, HullObject  # noqa: E402
-from hullslam.hull.surface import REGIONS  # noqa: E402
+from hullslam.hull.objects import HullObject  # noqa: E402
 from hullslam.io.recording import HullFile  # noqa: E402
 from hullslam.trajectory import Trajectory  # noqa: E402
-from hullslam.viz.show import OBJECT_COLOURS  # noqa: E402
-
-# Compact objects (no side longer than this, m) are labelled with their id, and brought into
-# view when they come within NEAR_M (m) of the path's bounding box.
-LABEL_MAX_SIZE_M = 3.0
-NEAR_M = 3.0
+from hullslam.viz.chart import draw_objects, draw_regions, map_view, name_axes  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-def _view(xy: np.ndarray, objects: Sequence[HullObject]) -> tuple[float, float, float, float]:
-    """Axis limits (x0, x1, y0, y1) around points (N, 2): a margin of 15 % of the extent, at
-    least 1.5 m, widened to take in the whole of every compact object (not a weld line) that
-    comes within NEAR_M of the path's bounding box, as the sonar sees it from there."""
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    pad = max(1.5, 0.15 * float(np.max(hi - lo)))
-    x0, x1, y0, y1 = lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad
-    for obj in objects:
-        s0, s1, g0, g1 = obj.bounds
-        if obj.type in LINE_TYPES or max(obj.length_m, obj.width_m) > LABEL_MAX_SIZE_M:
-            continue
-        if s1 >= lo[0] - NEAR_M and s0 <= hi[0] + NEAR_M and g1 >= lo[1] - NEAR_M and \
-                g0 <= hi[1] + NEAR_M:
-            x0, x1 = min(x0, s0 - 0.3), max(x1, s1 + 0.3)
-            y0, y1 = min(y0, g0 - 0.3), max(y1, g1 + 0.3)
-    return x0, x1, y0, y1
-
-
-def _draw_objects(ax, objects: Sequence[HullObject], view: tuple[float, float, float, float]
-                  ) -> list:
-    """The objects overlapping the view; returns legend handles, one per type drawn. Weld
-    lines (a few cm wide) are drawn as lines along their length, the rest as chart rectangles."""
-    handles = {}
-    for obj in objects:
-        s0, s1, g0, g1 = obj.bounds
-        if s1 < view[0] or s0 > view[1] or g1 < view[2] or g0 > view[3]:
-            continue
-        colour = OBJECT_COLOURS.get(obj.type, "tab:red")
-        line = obj.type in LINE_TYPES
-        if line and obj.length_m < obj.width_m:  # across the ship: a butt
-            ax.plot([obj.s_m, obj.s_m], [g0, g1], color=colour, lw=1.2, zorder=1)
-        elif line:  # along the ship: a seam
-            ax.plot([s0, s1], [obj.g_m, obj.g_m], color=colour, lw=1.2, zorder=1)
-        else:
-            ax.add_patch(Rectangle((s0, g0), obj.length_m, obj.width_m, lw=1.0,
-                                   edgecolor=colour, facecolor=colour, alpha=0.45, zorder=1))
-        if not line and max(obj.length_m, obj.width_m) <= LABEL_MAX_SIZE_M:
-            ax.annotate(obj.id, (obj.s_m, g0), xytext=(0, 2), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7, color="0.3", clip_on=True)
-        if obj.type not in handles:
-            label = obj.type.replace("_", " ")
-            handles[obj.type] = (Line2D([], [], color=colour, lw=1.5, label=label) if line
-                                 else Patch(color=colour, alpha=0.45, label=label))
-    return list(handles.values())
 
 
 def plot_plate_trajectory(est: Trajectory, gt: Trajectory | None, label: str, path: Path,
@@ -102,27 +50,17 @@ def plot_plate_trajectory(est: Trajectory, gt: Trajectory | None, label: str, pa
     e = to_map(est)
     g = to_map(gt) if gt is not None else None
     objects = objects if hull is not None and objects else ()
-    view = _view(e if g is None else np.vstack([e, g]), objects)
+    view = map_view(e if g is None else np.vstack([e, g]), objects)
     # Size the figure to the view's aspect (equal axes), the legend at the right.
     aspect = (view[3] - view[2]) / (view[1] - view[0])
     width = 8.0 if aspect <= 1.0 else float(np.clip(8.0 / aspect, 3.5, 8.0))
     fig, ax = plt.subplots(figsize=(width + 2.6, float(np.clip(width * aspect, 2.5, 8.0)) + 1.2),
                            layout="constrained")
     handles, object_handles = [], []
+    name_axes(ax, chart=hull is not None)
     if hull is not None:
-        ax.set_xlabel("s along the ship [m]")
-        ax.set_ylabel("g girth from the port waterline [m]")
-        breaks = hull.hull.build().girth_breaks_m
-        for g_lo, g_hi, name in zip(breaks[:-1], breaks[1:], REGIONS, strict=True):
-            if view[2] <= g_lo <= view[3]:
-                ax.axhline(g_lo, color="0.75", lw=0.8, ls=":", zorder=0)
-            if g_hi > view[2] and g_lo < view[3]:
-                ax.text(view[0], max(g_lo, view[2]), " " + name.replace("_", " "),
-                        fontsize=8, color="0.45", va="top", clip_on=True)
-        object_handles = _draw_objects(ax, objects, view)
-    else:
-        ax.set_xlabel("plate x (along the ship) [m]")
-        ax.set_ylabel("plate y (down the hull) [m]")
+        draw_regions(ax, hull.hull.build(), view)
+        object_handles = draw_objects(ax, objects, view)
     if g is not None:
         handles += ax.plot(g[:, 0], g[:, 1], color="tab:blue", lw=1.2, label="ground truth",
                            zorder=2)
@@ -198,6 +136,7 @@ def plot_timing_histograms(times_ms: Mapping[str, np.ndarray], path: Path,
         ax.set_title(f"{name}: {t.size} events, max {t.max():.3g} ms", fontsize=10)
         ax.set_xlabel("time per event [ms]")
         ax.set_ylabel("count")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize=8)
     fig.suptitle("timing" + (f"\n{note}" if note else ""), fontsize=11)
     return _save(fig, path)

@@ -9,16 +9,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Polygon, Rectangle  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
 
 from hullslam.geometry.sonar import polar_to_cartesian  # noqa: E402
-from hullslam.hull.surface import REGIONS  # noqa: E402
 from hullslam.io.recording import Recording  # noqa: E402
-
-OBJECT_COLOURS = {
-    "weld_butt": "0.55", "weld_seam": "0.7", "sea_chest_grating": "tab:blue", "hole": "black",
-    "anode": "tab:orange", "depth_marking": "tab:green", "bilge_keel": "tab:brown",
-}
+from hullslam.viz.chart import draw_objects, draw_regions, name_axes  # noqa: E402
 
 
 def _display(image: np.ndarray) -> np.ndarray:
@@ -78,33 +73,19 @@ def _draw_chart(ax, recording: Recording, t: float) -> None:
         return
     x, y = gt.position[:, 0], gt.position[:, 1]
     yaw = gt.yaw
-    label_x, label_y = "plate x [m]", "plate y (down the hull) [m]"
     if recording.hull is not None:
         x, y = recording.hull.plate_to_chart(x, y)
         yaw = yaw + np.deg2rad(recording.hull.plate_origin.yaw_deg)
-        label_x, label_y = "s along the ship [m]", "g girth from the port waterline [m]"
     i = int(np.clip(np.searchsorted(gt.t, t), 0, len(gt) - 1))
 
     pad = 12.0
     view = (x.min() - pad, x.max() + pad, y.min() - pad / 2, y.max() + pad / 2)
     hull = recording.hull_model
+    object_handles = []
     if hull is not None:
-        breaks = hull.girth_breaks_m
         view = (view[0], view[1], max(view[2], 0.0), min(view[3], hull.girth_total_m))
-        for g_lo, g_hi, name in zip(breaks[:-1], breaks[1:], REGIONS, strict=True):
-            ax.axhline(g_lo, color="0.8", lw=0.8, zorder=0)
-            if g_hi > view[2] and g_lo < view[3]:
-                ax.text(view[0], max(g_lo, view[2]), " " + name.replace("_", " "), fontsize=8,
-                        color="0.45", va="top", clip_on=True)
-    for obj in recording.objects or ():
-        if obj.type in ("weld_butt", "weld_seam"):
-            lw = 0.5
-        else:
-            lw = 1.0
-        ax.add_patch(Rectangle((obj.s_m - obj.length_m / 2, obj.g_m - obj.width_m / 2),
-                               obj.length_m, obj.width_m, lw=lw,
-                               color=OBJECT_COLOURS.get(obj.type, "tab:red"),
-                               fill=obj.type not in ("weld_butt", "weld_seam"), alpha=0.8))
+        draw_regions(ax, hull, view)
+        object_handles = draw_objects(ax, recording.objects or (), view)
     ax.plot(x, y, color="tab:blue", lw=1.0, label="ground truth")
     ax.plot(x[0], y[0], "o", color="tab:green", ms=5, label="start")
     geometry = recording.geometry
@@ -122,7 +103,7 @@ def _draw_chart(ax, recording: Recording, t: float) -> None:
     ax.set_xlim(view[0], view[1])
     ax.set_ylim(view[3], view[2])  # g grows downwards, as on the hull
     ax.set_aspect("equal")
-    ax.set_xlabel(label_x)
-    ax.set_ylabel(label_y)
+    name_axes(ax, chart=hull is not None)
     ax.set_title("position on the hull")
-    ax.legend(loc="lower right", fontsize=7)
+    ax.legend(handles=[*ax.get_legend_handles_labels()[0], *object_handles], loc="lower right",
+              fontsize=7)
