@@ -47,9 +47,10 @@ def format_validation_error(exc: ValidationError, data: Any = None, source: str 
                             overrides: Mapping[str, str] | None = None) -> str:
     """One clause per problem: ``source: a.b.c: message``, joined by "; ".
 
-    overrides: dotted key -> the ``--set`` text that set it. A problem at or under such a key
-    is the option's (``--set a.b=x: a.b: message``), one above it the file's and the option's
-    together (``source with --set a.b=x: a: message``); others are the file's.
+    overrides: dotted key -> the ``--set`` text that set it. A problem at such a key is the
+    option's (``--set a.b=x: message``; under it ``--set a=x: a.b: message``), one above it
+    the file's and the option's together (``source with --set a.b=x: a: message``); others
+    are the file's.
     """
     lines = []
     for err in exc.errors():

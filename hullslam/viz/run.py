@@ -17,6 +17,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from hullslam.evaluation.metrics import path_length  # noqa: E402
 from hullslam.hull.objects import HullObject  # noqa: E402
 from hullslam.io.recording import HullFile  # noqa: E402
+from hullslam.text import count  # noqa: E402
 from hullslam.trajectory import Trajectory  # noqa: E402
 from hullslam.viz.chart import draw_objects, draw_regions, map_view, name_axes  # noqa: E402
 
@@ -133,7 +134,7 @@ def plot_timing_histograms(times_ms: Mapping[str, np.ndarray], path: Path,
         med, p95 = float(np.median(t)), float(np.percentile(t, 95))
         ax.axvline(med, color="k", lw=1, label=f"median {med:.3g} ms")
         ax.axvline(p95, color="tab:red", lw=1, ls="--", label=f"p95 {p95:.3g} ms")
-        ax.set_title(f"{name}: {t.size} events, max {t.max():.3g} ms", fontsize=10)
+        ax.set_title(f"{name}: {count(t.size, 'event')}, max {t.max():.3g} ms", fontsize=10)
         ax.set_xlabel("time per event [ms]")
         ax.set_ylabel("count")
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
