@@ -166,9 +166,8 @@ def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path |
              overrides: tuple[str, ...], skip_bad_frames: bool) -> None:
     """Sonar odometry over RECORDING into a run folder."""
     from hullslam.config import load_config
-    from hullslam.config.frontend import FrontendConfig
     from hullslam.io.recording import skipping_bad_frames
-    from hullslam.pipeline import run_odometry
+    from hullslam.pipeline import FrontendConfig, run_odometry
 
     config = load_config(FrontendConfig, config_path, overrides)
     with skipping_bad_frames(skip_bad_frames):
@@ -194,9 +193,8 @@ def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, .
     into RUN/runs/LABEL/, and RUN holds their comparison.
     """
     from hullslam.config import load_config
-    from hullslam.config.experiment import ExperimentConfig
     from hullslam.io.recording import skipping_bad_frames
-    from hullslam.pipeline import run_experiment
+    from hullslam.pipeline import ExperimentConfig, run_experiment
 
     config = load_config(ExperimentConfig, experiment, overrides)
     with skipping_bad_frames(skip_bad_frames):
@@ -271,6 +269,18 @@ def config_dump(key: str | None) -> None:
     experiment (hullslam run), backend (by name: backend.isam2), frontend or sweep; e.g.
     sonar, sonar.n_beams, experiment.sources, backend.isam2.keyframes, sweep.
     """
+    from hullslam.config import ScenarioConfig
     from hullslam.config.dump import dump_defaults
+    from hullslam.config.sweep import SweepConfig
+    from hullslam.pipeline.config import BackendConfig, ExperimentConfig, FrontendConfig
 
-    click.echo(dump_defaults(key), nl=False)
+    schemas = {  # name -> (model, or the union of the back-ends' models; what reads it)
+        "scenario": (ScenarioConfig, "hullslam simulate SCENARIO.yaml"),
+        "experiment": (ExperimentConfig, "hullslam run EXPERIMENT.yaml"),
+        "backend": (BackendConfig, "an experiment's backend: or an entry of its backends:, "
+                                   "one of these by name"),
+        "frontend": (FrontendConfig, "an experiment's frontend:, or hullslam odometry "
+                                     "--config FRONTEND.yaml"),
+        "sweep": (SweepConfig, "hullslam sweep SWEEP.yaml"),
+    }
+    click.echo(dump_defaults(schemas, key), nl=False)

@@ -64,11 +64,11 @@ from hullslam.config.base import (
     read_yaml,
     validate,
 )
-from hullslam.config.experiment import ExperimentConfig
 from hullslam.config.schema import ScenarioConfig
 from hullslam.config.sweep import SweepConfig, overlaps
 from hullslam.evaluation.metrics import Metric, read_metrics
 from hullslam.pipeline import (
+    ExperimentConfig,
     Progress,
     check_experiment,  # run_experiment's start-up check
     run_experiment,

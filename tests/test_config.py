@@ -3,14 +3,14 @@
 from pathlib import Path
 
 import pytest
+from click.testing import CliRunner
 import yaml
 
 from hullslam import HullSlamError
 from hullslam.config import ScenarioConfig, dump_yaml, load_config, validate
-from hullslam.config.dump import dump_defaults
-from hullslam.config.experiment import ExperimentConfig
+from hullslam.cli import main
 from hullslam.config.sweep import SweepConfig
-from hullslam.pipeline import check_experiment
+from hullslam.pipeline import ExperimentConfig, check_experiment
 
 ROOT = Path(__file__).parents[1]
 SCENARIOS = sorted((ROOT / "configs" / "scenarios").glob("*.yaml"))
@@ -141,6 +141,15 @@ def test_set_backend_name_keeps_the_files_settings_of_the_same_back_end():
     assert other.backend.keyframes.distance_m == 0.4  # the override, set after the reset
     assert other.backend.keyframes.max_interval_s == 2.0  # the default, not the file's dr value
     assert other.sources.sonar is False  # false stays off
+
+
+def dump_defaults(key: str | None) -> str:
+    """`hullslam config dump KEY`'s output; its one-line error as a HullSlamError."""
+    result = CliRunner().invoke(main, ["config", "dump", *([key] if key else [])])
+    if result.exit_code == 1:
+        raise HullSlamError(result.output.removeprefix("error: ").strip())
+    assert result.exit_code == 0, result.output
+    return result.output
 
 
 def test_config_dump_shows_every_schema_and_dotted_keys():

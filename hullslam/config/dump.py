@@ -1,38 +1,19 @@
-"""``hullslam config dump``: the defaults of every config schema, or of one key in it, as YAML.
+"""``hullslam config dump``: the defaults of a config schema, or of one key in it, as YAML.
 
-```
-hullslam config dump                         the scenario (hullslam simulate)
-hullslam config dump sonar.n_beams           a section or a value of the scenario
-hullslam config dump experiment.sources      ... of the experiment (hullslam run)
-hullslam config dump backend.isam2.keyframes ... of a back-end, by its name
-hullslam config dump frontend | sweep        the front-end (hullslam odometry), a sweep
-```
+The command names the schemas (``hullslam.cli``); a schema is a model, or a discriminated
+union of models (the back-ends), shown as a mapping from each member's ``name`` to its
+defaults.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, get_args
 
 import yaml
 from pydantic import BaseModel, TypeAdapter
 
-from hullslam.config.backend import BackendConfig
 from hullslam.config.base import lookup
-from hullslam.config.experiment import ExperimentConfig
-from hullslam.config.frontend import FrontendConfig
-from hullslam.config.schema import ScenarioConfig
-from hullslam.config.sweep import SweepConfig
-
-# Schema name -> (model, what reads it). "backend" is the union of the back-ends, by name.
-SCHEMAS: dict[str, tuple[Any, str]] = {
-    "scenario": (ScenarioConfig, "hullslam simulate SCENARIO.yaml"),
-    "experiment": (ExperimentConfig, "hullslam run EXPERIMENT.yaml"),
-    "backend": (BackendConfig, "an experiment's backend: or an entry of its backends:, one "
-                               "of these by name"),
-    "frontend": (FrontendConfig, "an experiment's frontend:, or hullslam odometry --config "
-                                 "FRONTEND.yaml"),
-    "sweep": (SweepConfig, "hullslam sweep SWEEP.yaml"),
-}
 
 
 def defaults(model: type[BaseModel]) -> dict[str, Any]:
@@ -50,26 +31,30 @@ def defaults(model: type[BaseModel]) -> dict[str, Any]:
     return out
 
 
-def _required(model: type[BaseModel]) -> list[str]:
-    return [name for name, field in model.model_fields.items() if field.is_required()]
+def _members(schema: Any) -> tuple[type[BaseModel], ...] | None:
+    """The models of a discriminated union ``Annotated[A | B, Field(discriminator=...)]``."""
+    if isinstance(schema, type) and issubclass(schema, BaseModel):
+        return None
+    return get_args(get_args(schema)[0])
 
 
-def dump_defaults(what: str | None) -> str:
-    """YAML of the defaults at ``what``: ``[SCHEMA.]KEY.KEY...`` with SCHEMA one of SCHEMAS
-    (the scenario when the first part is none of them), headed by a comment naming the schema,
-    what reads it and its required keys. Raises HullSlamError for an unknown key, naming where
-    the lookup stopped and the keys there."""
+def dump_defaults(schemas: Mapping[str, tuple[Any, str]], what: str | None) -> str:
+    """YAML of the defaults at ``what``: ``[SCHEMA.]KEY.KEY...`` with SCHEMA one of
+    ``schemas`` (name -> (model or union, what reads it); the first when the first part of
+    ``what`` names none of them), headed by a comment naming the schema, what reads it and its
+    required keys. Raises HullSlamError for an unknown key, naming where the lookup stopped and
+    the keys there."""
     head, _, rest = (what or "").partition(".")
-    if head not in SCHEMAS:
-        head, rest = "scenario", what or ""
-    model, reader = SCHEMAS[head]
-    if head == "backend":
-        members = get_args(get_args(model)[0])
-        data = {get_args(m.model_fields["name"].annotation)[0]: defaults(m)
-                for m in members}
+    if head not in schemas:
+        head, rest = next(iter(schemas)), what or ""
+    schema, reader = schemas[head]
+    members = _members(schema)
+    if members is not None:
+        data = {get_args(m.model_fields["name"].annotation)[0]: defaults(m) for m in members}
         required: list[str] = []
     else:
-        data, required = defaults(model), _required(model)
+        data = defaults(schema)
+        required = [n for n, f in schema.model_fields.items() if f.is_required()]
     value = lookup(data, rest or None, head)
     comment = f"# {head}{'.' + rest if rest else ''}: the defaults, for {reader}"
     if required and not rest:

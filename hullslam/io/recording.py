@@ -15,7 +15,7 @@ or a malformed YAML raise a HullSlamError naming the file (and the row).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, field
@@ -34,7 +34,15 @@ from hullslam.hull.objects import HullObject, read_objects_yaml, write_objects_y
 from hullslam.hull.surface import Hull
 from hullslam.io.atomic import AtomicFolder
 from hullslam.io.csvio import read_table, write_rows, write_table
-from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
+from hullslam.measurements import (
+    KINDS,
+    DepthSeries,
+    ImuSeries,
+    Measurement,
+    Series,
+    WheelSeries,
+    interleave,
+)
 from hullslam.text import count
 from hullslam.trajectory import Trajectory
 
@@ -135,7 +143,12 @@ class RobotFile(StrictModel):
 
 @dataclass(frozen=True)
 class Recording:
-    """A validated recording folder. Frames are loaded on demand with :meth:`frame`."""
+    """A validated recording folder. Frames are loaded on demand with :meth:`frame`.
+
+    ``render``: where the frames come from instead of ``frames/`` (a simulation streamed
+    without writing them: ``hullslam.sim.scenario.streamed_recording``); ``path`` then names
+    the source in messages.
+    """
 
     path: Path
     geometry: SonarGeometry
@@ -158,6 +171,7 @@ class Recording:
     # (K,) int, the frames.csv row of each frame (the header is row 1) when frames were
     # skipped; None: frame k is row k + 2.
     frame_row: np.ndarray | None = None
+    render: Callable[[int], np.ndarray] | None = None
 
     def __len__(self) -> int:
         return int(self.frame_t.shape[0])
@@ -169,12 +183,29 @@ class Recording:
         """Polar image k as stored (uint8 or uint16), shape (n_range_bins, n_beams)."""
         if not 0 <= k < len(self):
             raise HullSlamError(f"{self.path}: frame {k} out of range (0..{len(self) - 1})")
+        if self.render is not None:
+            return self.render(k)
         row = k + 2 if self.frame_row is None else int(self.frame_row[k])
         return read_frame(self.frame_path(k), self.geometry.shape, row)
 
     @property
     def hull_model(self) -> Hull | None:
         return None if self.hull is None else self.hull.hull.build()
+
+    @property
+    def series(self) -> tuple[Series, ...]:
+        """The sensor series present (wheels, IMU, depth, in that order)."""
+        return tuple(s for s in (self.wheels, self.imu, self.depth) if s is not None)
+
+    @property
+    def ends(self) -> dict[str, float]:
+        """Time of the last sample of each sensor series present (``measurements.aligned``)."""
+        return {KINDS[type(s)]: float(s.t[-1]) for s in self.series if len(s.t)}
+
+    def measurements(self) -> Iterator[Measurement]:
+        """Every measurement in time order: the frames (read as they are reached) and the
+        sensor series in chunks between them (``measurements.interleave``)."""
+        return interleave(self.frame_t, self.frame, self.series)
 
 
 # What a sensor file that does not cover the sonar frames does to a run, before it starts or
