@@ -3,17 +3,19 @@ rotation on polar fans, default vs thesis, covariance calibration."""
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import cv2
 import numpy as np
 import pytest
+from pydantic import ValidationError
 from scipy import ndimage
 
 from hullslam import HullSlamError
-from hullslam.frontend import phase_correlation as pc
-from hullslam.frontend import registration as reg
-from hullslam.frontend.registration import PRESETS, register, register_sonar
+from hullslam.config import load_config
+from hullslam.config.base import updated
+from hullslam.config.frontend import FrontendConfig, psr_threshold
+from hullslam.frontend.registration import PRESETS, correlator, register, register_sonar
+from hullslam.frontend.registration import common as pc
+from hullslam.frontend.registration import thesis as th
 from hullslam.geometry.sonar import (
     SonarGeometry,
     cartesian_maps,
@@ -104,17 +106,46 @@ def test_preset_variant_and_fixed_cutoff():
     by_name = register(a, b, polar=True, preset="thesis")
     assert (by_object.tx_px, by_object.ty_px, by_object.fc) == (by_name.tx_px, by_name.ty_px,
                                                                 by_name.fc)
-    fixed = replace(thesis, polar=replace(thesis.polar, cutoff=0.1))
+    fixed = updated(thesis, polar=updated(thesis.polar, cutoff=0.1))
     r = register(a, b, polar=True, preset=fixed)
     assert r.fc == 0.1 and (round(r.tx_px), round(r.ty_px)) == (3, 1)
     assert register(a, b, polar=True, preset="thesis").fc != 0.1
     # Table 6-5 goes to S_med = 15 (OpenCV's float median stops at 5): the same median
     # above 5 (scipy) and the same result as OpenCV's where both apply.
-    big = replace(thesis, polar=replace(thesis.polar, median_px=7))
+    big = updated(thesis, polar=updated(thesis.polar, median_px=7))
     assert round(register(a, b, polar=True, preset=big).tx_px) == 3
-    np.testing.assert_array_equal(reg._median(a, 5), ndimage.median_filter(a, 5, mode="nearest"))
-    with pytest.raises(HullSlamError, match="odd"):
-        replace(thesis.polar, median_px=4)
+    np.testing.assert_array_equal(th.median(a, 5), ndimage.median_filter(a, 5, mode="nearest"))
+    with pytest.raises(ValidationError, match="odd"):
+        updated(thesis.polar, median_px=4)
+
+
+def test_preset_is_a_config_section(tmp_path):
+    """The preset by its short name or as a section; a domain given in part keeps its own
+    defaults; --set reaches every parameter; bad values name their path."""
+    path = tmp_path / "frontend.yaml"
+    path.write_text("sonar_odometry: {registration: thesis}\n")
+    cfg = load_config(FrontendConfig, path).sonar_odometry
+    assert cfg.registration == PRESETS["thesis"] and psr_threshold(cfg) == 40.0
+    assert load_config(FrontendConfig).sonar_odometry.registration == PRESETS["default"]
+    cfg = load_config(FrontendConfig, path, [
+        "sonar_odometry.registration.polar.median_px=7",
+        "sonar_odometry.registration.cartesian.cutoff=0.1"]).sonar_odometry
+    assert cfg.registration.polar.median_px == 7
+    assert cfg.registration.polar.flood_tolerance == 0.20  # polar's, not the Cartesian 0.24
+    assert cfg.registration.cartesian.cutoff == 0.1
+    cfg = load_config(FrontendConfig, None, [
+        "sonar_odometry.registration.name=default",
+        "sonar_odometry.registration.polar.peak_sigma_px=2.5"]).sonar_odometry
+    assert cfg.registration.polar.peak_sigma_px == 2.5
+    assert cfg.registration.polar.remove_fixed_pattern  # polar default kept
+    assert cfg.registration.cartesian == PRESETS["default"].cartesian
+    with pytest.raises(HullSlamError, match=r"registration\.name: must be one of"):
+        load_config(FrontendConfig, None, ["sonar_odometry.registration=nope"])
+    with pytest.raises(HullSlamError, match=r"registration\.polar\.median_px: must be odd"):
+        load_config(FrontendConfig, path, ["sonar_odometry.registration.polar.median_px=4"])
+    with pytest.raises(HullSlamError, match=r"registration\.cartesian\.peak_sigma_px"):
+        load_config(FrontendConfig, None,
+                    ["sonar_odometry.registration.cartesian.peak_sigma_px=-1"])
 
 
 # --- thesis formulas on known answers ------------------------------------------------------
@@ -125,13 +156,13 @@ def test_ren_estimator_known_values():
     s[4, 5] = 1.0
     s[4, 6], s[4, 4] = 0.5, 0.1  # D_x = 0.4 -> 0.4 / 1.4
     s[5, 5], s[3, 5] = 0.2, 0.6  # D_y = -0.4 -> -0.4 / 1.4
-    row, col, peak = pc.ren_subpixel_peak(s)
+    row, col, peak = th.ren_subpixel_peak(s)
     assert peak == 1.0
     assert col == pytest.approx(5 + 0.4 / 1.4) and row == pytest.approx(4 - 0.4 / 1.4)
     # Symmetric neighbours: no sub-pixel offset; peak on the edge wraps around.
     e = np.zeros((8, 8))
     e[0, 3], e[7, 3], e[1, 3] = 1.0, 0.3, 0.3
-    assert pc.ren_subpixel_peak(e)[:2] == pytest.approx((0.0, 3.0))
+    assert th.ren_subpixel_peak(e)[:2] == pytest.approx((0.0, 3.0))
 
 
 def test_ren_estimator_on_sinc_peak():
@@ -140,32 +171,32 @@ def test_ren_estimator_on_sinc_peak():
     for t in (0.0, 0.2, 0.5):
         x = np.arange(-8, 9)
         s = np.sinc(x[None, :] - t) * np.sinc(x[:, None] - 0.0)
-        row, col, _ = pc.ren_subpixel_peak(s)
+        row, col, _ = th.ren_subpixel_peak(s)
         assert abs(col - 8 - t) < 0.1 and abs(row - 8) < 1e-12
 
 
 def test_butterworth_values():
-    assert pc.butterworth(0.0, 0.2, 2) == pytest.approx(1.0)
+    assert th.butterworth(0.0, 0.2, 2) == pytest.approx(1.0)
     # Eq. 6-11 as written has no square root: H(fc) = 1/2 (not the 1/sqrt(2) of |H| for the
     # textbook Butterworth).
-    assert pc.butterworth(0.2, 0.2, 2) == pytest.approx(0.5)
-    assert pc.butterworth(0.4, 0.2, 2) == pytest.approx(1.0 / 17.0)
-    r = pc.centred_frequency_radius((8, 10))
+    assert th.butterworth(0.2, 0.2, 2) == pytest.approx(0.5)
+    assert th.butterworth(0.4, 0.2, 2) == pytest.approx(1.0 / 17.0)
+    r = th.centred_frequency_radius((8, 10))
     assert r[4, 5] == 0.0 and r[4, 0] == pytest.approx(0.5) and r[0, 5] == pytest.approx(0.5)
 
 
 def test_flood_fill_cutoff_on_synthetic_phase_matrix():
     rng = np.random.default_rng(4)
     h, w = 128, 160
-    r = pc.centred_frequency_radius((h, w))
+    r = th.centred_frequency_radius((h, w))
     # Constant phase inside radius 0.15, another constant outside: the gradient is a closed
     # ring at r = 0.15 that stops the fill. (Random phase outside can leak through its
     # low-gradient pixels, the thesis method's known weakness.)
     phase = np.where(r < 0.15, 0.0, np.pi / 2)
-    fc = pc.flood_fill_cutoff(np.exp(1j * phase), tolerance=0.24)
+    fc = th.flood_fill_cutoff(np.exp(1j * phase), tolerance=0.24)
     assert 0.15 - 3.0 / h < fc < 0.15 + 1.0 / h
     # Nothing coherent: the region is (about) the seed only.
-    assert pc.flood_fill_cutoff(np.exp(1j * rng.uniform(-np.pi, np.pi, (h, w))), 0.05) < 0.06
+    assert th.flood_fill_cutoff(np.exp(1j * rng.uniform(-np.pi, np.pi, (h, w))), 0.05) < 0.06
 
 
 def test_psr_single_spike():
@@ -188,7 +219,7 @@ def test_half_spectrum_dft_matches_irfft2():
     rng = np.random.default_rng(5)
     img = rng.standard_normal((12, 10))
     spec = np.fft.rfft2(img)
-    vals = pc.half_spectrum_dft(spec, img.shape, np.array([0.0, 3.0]), np.array([1.0, 7.0]))
+    vals = correlator.half_spectrum_dft(spec, img.shape, np.array([0.0, 3.0]), np.array([1.0, 7.0]))
     assert vals == pytest.approx(img[np.ix_([0, 3], [1, 7])])
 
 
@@ -253,7 +284,7 @@ def test_forward_motion_does_not_read_as_rotation_on_one_sided_content():
     tex = np.where(world_y > 0.0, tex, 1.0)  # plain plate on the right
     p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
     p2 = polar_view(tex, geom, 0.05, 0.0, 0.0, 0.01)  # 5 cm straight ahead
-    before = register_sonar(p1, p2, geom, replace(PRESETS["default"], forward_warp=False),
+    before = register_sonar(p1, p2, geom, updated(PRESETS["default"], forward_warp=False),
                             width_px=512)
     res = register_sonar(p1, p2, geom, width_px=512)
     # Measured: -0.46 beams without, -0.08 with (the rest: the coarse forward estimate is

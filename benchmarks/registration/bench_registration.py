@@ -30,7 +30,7 @@ import argparse
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -39,6 +39,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from skimage.registration import phase_cross_correlation  # noqa: E402
 
+from hullslam.config.base import updated  # noqa: E402
 from hullslam.frontend.registration import PRESETS, register, register_sonar  # noqa: E402
 from hullslam.geometry.sonar import (  # noqa: E402
     SonarGeometry,
@@ -231,13 +232,13 @@ def sonar_run(n_pairs: int, seed: int, poses: tuple[tuple[float, float], ...] = 
     mount = np.array([geom.mount_x_m, geom.mount_y_m])
     default = PRESETS["default"]
     # The two changes of issue 3's heading-drift fix, each undone, and both (`default` before).
-    sigma3 = replace(default, polar=replace(default.polar, peak_sigma_px=3.0))
+    sigma3 = updated(default, polar=updated(default.polar, peak_sigma_px=3.0))
     variants = {"thesis": dict(preset="thesis"), "default, no refine": dict(refine=False),
                 "default": dict(),
-                "default, no forward warp": dict(preset=replace(default, forward_warp=False)),
+                "default, no forward warp": dict(preset=updated(default, forward_warp=False)),
                 "default, polar sigma 3": dict(preset=sigma3),
                 "default, neither (before issue 3's fix)":
-                dict(preset=replace(sigma3, forward_warp=False))}
+                dict(preset=updated(sigma3, forward_warp=False))}
     rows = []
     rng = np.random.default_rng(seed)
     for s0, g0 in poses:

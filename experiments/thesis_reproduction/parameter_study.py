@@ -28,12 +28,13 @@ import re
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hullslam import HullSlamError
+from hullslam.config.base import updated
 from hullslam.config.frontend import SonarOdometryConfig
 from hullslam.constraints import Odometry
 from hullslam.evaluation.consistency import planar_errors
@@ -111,9 +112,9 @@ def vary(domain: str, n_f: int = BASE_NF, **fields: object) -> Setting:
     """Table 6-7 with ``fields`` of one domain's ThesisParams replaced."""
     cart, polar = TABLE_67.cartesian, TABLE_67.polar
     if domain == "cartesian":
-        cart = replace(cart, **fields)
+        cart = updated(cart, **fields)
     else:
-        polar = replace(polar, **fields)
+        polar = updated(polar, **fields)
     return Setting(n_f, cart, polar)
 
 
@@ -200,7 +201,8 @@ def register_pairs(rec: Recording, frames: dict[int, np.ndarray], k1: Sequence[i
             "err_yaw_rad": err.error[:, 2].tolist(), "step_m": err.step_m.tolist(),
             "turn_rad": err.turn_rad.tolist(), "resolution_m": resolution,
             "beam_rad": float(np.mean(np.abs(np.diff(g.bearings_rad)))),
-            "setting": asdict(setting)}
+            "setting": {"n_f": setting.n_f, "cartesian": setting.cartesian.model_dump(),
+                        "polar": setting.polar.model_dump()}}
 
 
 def cache_dir(work: Path, seed: int, n_pairs: int, ds: int) -> Path:

@@ -33,19 +33,19 @@ HERE = Path(__file__).resolve().parent
 DATASETS = (1, 2, 3, 4)
 # Front-end variants: run-folder name -> SonarOdometryConfig fields. The thesis runs without
 # our standstill detector (faithful); its waterline mask is off by the preset already.
-VARIANTS = {"thesis": {"preset": "thesis", "standstill": False},
-            "default": {"preset": "default"},
-            "default_gyro": {"preset": "default", "rotation": "gyro"}}
+VARIANTS = {"thesis": {"registration": "thesis", "standstill": False},
+            "default": {"registration": "default"},
+            "default_gyro": {"registration": "default", "rotation": "gyro"}}
 # Ablations run on one recording each: dataset 4 without the waterline mask, the wheel-slip
 # run without the standstill detector.
-ABLATIONS = {"default_nomask": {"preset": "default", "waterline_mask": False},
-             "default_nostill": {"preset": "default", "standstill": False}}
+ABLATIONS = {"default_nomask": {"registration": "default", "waterline_mask": False},
+             "default_nostill": {"registration": "default", "standstill": False}}
 # Rotation experiment: each preset on the sonar's polar images and on the robot-centred ones.
-ROTATION_VARIANTS = {"thesis": {"preset": "thesis", "standstill": False},
-                     "thesis_cor": {"preset": "thesis", "standstill": False,
+ROTATION_VARIANTS = {"thesis": {"registration": "thesis", "standstill": False},
+                     "thesis_cor": {"registration": "thesis", "standstill": False,
                                     "rotation_centre": "robot"},
-                     "default_sonar": {"preset": "default", "rotation_centre": "sonar"},
-                     "default": {"preset": "default"}}
+                     "default_sonar": {"registration": "default", "rotation_centre": "sonar"},
+                     "default": {"registration": "default"}}
 ROTATION_NF = (2, 3, 4, 6)
 ROTATION_SCENARIO = "turn_56deg"
 # Thesis Table 7-3 (visual odometry and wheel encoders) and Table 7-4 (precision).

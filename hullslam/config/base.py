@@ -56,12 +56,15 @@ def format_validation_error(exc: ValidationError, data: Any = None, source: str 
 
 def _user_path(loc: tuple[Any, ...], data: Any) -> list[str]:
     """The location as the user wrote it: pydantic adds the tag of a discriminated union
-    (``mission.turn.speed_mps``), which is not a key in the file, so walk the input and drop it.
+    (``mission.turn.speed_mps``), which is not a key in the file, so walk the input and drop it
+    (the value of its "type"/"name" key, or a tag left to its default: a level of the path
+    that the input does not have).
     """
     parts, node = [], data
-    for part in loc:
-        if isinstance(node, dict) and part not in node and part in node.values():
-            continue  # the tag of a discriminated union (the value of its "type"/"name" key)
+    for i, part in enumerate(loc):
+        if isinstance(node, dict) and part not in node and (part in node.values()
+                                                            or i < len(loc) - 1):
+            continue  # the tag of a discriminated union
         parts.append(str(part))
         if isinstance(node, dict):
             node = node.get(part)
@@ -73,13 +76,17 @@ def _user_path(loc: tuple[Any, ...], data: Any) -> list[str]:
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``a.b.c = value`` in nested dicts, creating levels as needed."""
+    """Set ``a.b.c = value`` in nested dicts, creating levels as needed. A section given by
+    its short name (``registration: thesis``) is the section ``{name: thesis}`` here, so its
+    parameters can be set too."""
     parts = key.split(".")
     node = data
     for part in parts[:-1]:
         child = node.get(part)
         if child is None:
             child = node[part] = {}
+        elif isinstance(child, str):
+            child = node[part] = {"name": child}
         if not isinstance(child, dict):
             raise HullSlamError(f"--set {key}: '{part}' is a value, not a section")
         node = child
@@ -125,6 +132,12 @@ def load_config(model: type[M], path: Path | str | None = None,
         key, value = parse_override(item)
         set_dotted(data, key, value)
     return validate(model, data, source)
+
+
+def updated(model: M, **changes: Any) -> M:
+    """A copy of a config with fields replaced, validated like a file (``model_copy`` is not:
+    a variant of a preset for a study must meet the same bounds)."""
+    return type(model).model_validate({**dict(model), **changes})
 
 
 def dump_yaml(model: BaseModel) -> str:

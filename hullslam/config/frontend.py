@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field
 
 from hullslam.config.base import StrictModel
+from hullslam.config.registration import DefaultPreset, PresetSection
 
 
 class SonarOdometryConfig(StrictModel):
@@ -21,7 +22,9 @@ class SonarOdometryConfig(StrictModel):
     """
 
     enabled: bool = True
-    preset: Literal["thesis", "default"] = "default"
+    # The registration pipeline and its parameters (config.registration): a preset's short
+    # name ("default" or "thesis") or its section, e.g. {name: default, polar: {...}}.
+    registration: PresetSection = DefaultPreset()
     # Heading change per pair from the sonar registration, or from the gyro (body z rate
     # integrated): the thesis found sonar yaw too unreliable (Section 7-2) and the IMU's rate
     # gyro is good over a pair; the translation always comes from the sonar.
@@ -88,7 +91,7 @@ PSR_MIN = {"thesis": 40.0, "default": 12.0}
 
 def psr_threshold(cfg: SonarOdometryConfig) -> float:
     """The PSR acceptance threshold in force."""
-    return PSR_MIN[cfg.preset] if cfg.psr_min is None else cfg.psr_min
+    return PSR_MIN[cfg.registration.name] if cfg.psr_min is None else cfg.psr_min
 
 
 class FrontendConfig(StrictModel):

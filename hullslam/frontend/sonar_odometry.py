@@ -183,7 +183,7 @@ def waterline_bins(rec: Recording, cfg: SonarOdometryConfig, t1: float, t2: floa
         (n_range_bins, n_beams) bool, True where the bin can be used; None when the mask is
         off, the recording has no depth.csv or imu.csv, or no bin is masked.
     """
-    on = cfg.preset == "default" if cfg.waterline_mask is None else cfg.waterline_mask
+    on = cfg.registration.name == "default" if cfg.waterline_mask is None else cfg.waterline_mask
     if not on or rec.depth is None or rec.imu is None:
         return None
     t0 = t1 - _ATTITUDE_WINDOW_S
@@ -237,7 +237,7 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
     image2, k_loaded = None, -1
     sigma_rp = np.deg2rad(cfg.sigma_roll_pitch_deg)
     psr_min = psr_threshold(cfg)
-    scale_x = forward_scale(geometry, cfg.preset)
+    scale_x = forward_scale(geometry, cfg.registration)
     for p, (k1, k2) in enumerate(progress(pairs, len(pairs), "register")):
         image1 = image2 if k_loaded == k1 else rec.frame(k1)
         image2, k_loaded = rec.frame(k2), k2
@@ -245,7 +245,7 @@ def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,
         dt = t2 - t1
         mask = waterline_bins(rec, cfg, t1, t2)
         too_little_hull = mask is not None and mask.mean() < _MIN_HULL_SHARE
-        reg = register_sonar(image1, image2, geometry, cfg.preset, width_px=cfg.width_px,
+        reg = register_sonar(image1, image2, geometry, cfg.registration, width_px=cfg.width_px,
                              mask=None if too_little_hull else mask,
                              centre=cfg.rotation_centre)
         gyro = _gyro_yaw(rec, t1, t2)
