@@ -30,10 +30,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (experiments may plot; the library may not)
 import numpy as np  # noqa: E402
+from hullslam.config.experiment import DatasetConfig, ExperimentConfig  # noqa: E402
 
 from hullslam import pipeline  # noqa: E402
 from hullslam.config.base import load_config  # noqa: E402
-from hullslam.config.experiment import DatasetConfig, ExperimentConfig  # noqa: E402
 from hullslam.config.frontend import FrontendConfig  # noqa: E402
 from hullslam.config.schema import ScenarioConfig  # noqa: E402
 from hullslam.evaluation.consistency import (  # noqa: E402
