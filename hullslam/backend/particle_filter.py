@@ -281,6 +281,12 @@ class ParticleFilter:
         self.bTs = np.asarray(context.bTs, dtype=float)
         self._objects = tuple(o for o in context.objects
                               if cfg.use_map and max(o.length_m, o.width_m) <= cfg.map_max_size_m)
+        if not cfg.new_landmarks and not self._objects:
+            raise HullSlamError(
+                "backend.new_landmarks: false matches landmark observations only to the "
+                f"a-priori map, and there is none ({len(context.objects)} objects in the map, "
+                f"use_map {cfg.use_map}, map_max_size_m {cfg.map_max_size_m}): every "
+                "observation would be dropped")
         self._odo_gate = {d: float(chi2.ppf(cfg.odometry_gate_chi2_pct / 100.0, d))
                           for d in (1, 2, 3)}
         self._lm_gate = float(chi2.ppf(cfg.landmark_gate_chi2_pct / 100.0, 2))

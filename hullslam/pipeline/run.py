@@ -15,7 +15,7 @@ from threadpoolctl import threadpool_limits
 
 from hullslam import HullSlamError
 from hullslam.backend import make_backend
-from hullslam.config.backend import Isam2Config
+from hullslam.config.backend import Isam2Config, ParticleFilterConfig
 from hullslam.config.base import dump_yaml
 from hullslam.evaluation.compare import compare_runs
 from hullslam.evaluation.metrics import write_metrics
@@ -81,12 +81,12 @@ def _backend_run(member: src.Member, sources: tuple[str, ...], dataset: Dataset,
     """The member's back-end on the dataset, with its own random stream (seeded from the
     experiment's seed and its index among the back-ends)."""
     bcfg = member.config.backend
-    if isinstance(bcfg, Isam2Config) and "imu" in sources and dataset.hull is None and \
-            bcfg.imu.gravity:
+    if isinstance(bcfg, Isam2Config | ParticleFilterConfig) and "imu" in sources and \
+            dataset.hull is None and bcfg.imu.gravity:
         # Gravity is -z of the ship frame; without the hull the world is the plate frame.
         bcfg = bcfg.model_copy(update={"imu": bcfg.imu.model_copy(update={"gravity": False})})
-        notes.append("no hull.yaml: the IMU gravity-direction factor is off (the world is "
-                     "the plate frame)")
+        notes.append(f"no hull.yaml: the IMU gravity direction is off for {member.label} (the "
+                     "world is the plate frame)")
     seed = member.config.seed if member.config.seed is not None else (dataset.seed or 0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     stages = {n: _frontend(n, member.config, dataset) for n in sources
