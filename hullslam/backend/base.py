@@ -77,13 +77,17 @@ class Diagnostics:
     estimates: other estimates than ``estimate()`` by name (a particle filter's best particle:
     "best"), each written as trajectory_NAME.tum. filtered: each keyframe's pose as the
     back-end held it when the keyframe was added (a filter's, before any later measurement),
-    whose NEES against the truth joins diagnostics.csv.
+    whose NEES against the truth joins diagnostics.csv. associations: a back-end's own data
+    association, one (keyframe, the observation's landmark_id, the landmark of ``estimate()``
+    it gave it or None) per LandmarkObservation in the order added, scored against the ids
+    (associations.csv; pairwise precision and recall in metrics).
     """
 
     metrics: dict[str, Metric] = field(default_factory=dict)
     per_keyframe: dict[str, np.ndarray] = field(default_factory=dict)
     estimates: dict[str, Estimate] = field(default_factory=dict)
     filtered: FilteredPoses | None = None
+    associations: tuple[tuple[int, str, str | None], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -207,6 +207,21 @@ def victoria_park(n_poses: int | None = None, noise: VictoriaParkNoise = Victori
     return PlanarGraph(VICTORIA_PARK, per_key, None)
 
 
+def example_graph(name: str, n_poses: int | None = None,
+                  noise: VictoriaParkNoise = VictoriaParkNoise()) -> PlanarGraph:
+    """One of the files above by its name, its first ``n_poses`` poses (all if None); the
+    noise applies to Victoria Park."""
+    if name == VICTORIA_PARK:
+        return victoria_park(n_poses, noise)
+    if noise != VictoriaParkNoise():
+        raise HullSlamError(f"{name}: a pose graph; the noise options are Victoria Park's")
+    loaders = {"T1_city10000_04.txt": city10000, "w10000.graph": w10000}
+    if name not in loaders:
+        raise HullSlamError(f"gtsam example file '{name}': not one of "
+                            f"{', '.join([VICTORIA_PARK, *loaders])}")
+    return loaders[name](n_poses)
+
+
 def planar_optimum(graph: PlanarGraph) -> PlanarSolution:
     """The optimum of a planar graph's constraints as GTSAM 2-D factors (Pose2 poses, Point2
     landmarks; a Pose3 constraint's planar part and covariance): the batch reference for the

@@ -432,7 +432,8 @@ class ParticleFilter:
         the cloud's spread in the chart (1 sigma), the odometry left out and the landmark
         outliers; ``estimates["best"]`` is ``best_estimate()``; ``filtered`` the weighted mean
         pose of the cloud when each keyframe was added and the cloud's covariance then (that
-        of ``pose_covariance``, the one a gate would use)."""
+        of ``pose_covariance``, the one a gate would use); ``associations`` (with its own data
+        association) those of ``associations()``."""
         s = self._stats
         cov3 = np.array(s.cov).reshape(-1, 3, 3)
         sigma = np.sqrt(np.diagonal(cov3, axis1=1, axis2=2))
@@ -461,8 +462,10 @@ class ParticleFilter:
             filtered = FilteredPoses(_poses(self._require_chart(), mean),
                                      np.stack([self._pose_cov(m, c)
                                                for m, c in zip(mean, cov3, strict=True)]))
+        own = self.config.data_association != "known"
         return Diagnostics(metrics, per_keyframe,
-                           {"best": self.best_estimate()} if self._levels else {}, filtered)
+                           {"best": self.best_estimate()} if self._levels else {}, filtered,
+                           tuple(self.associations()) if own else ())
 
     def pose_covariance(self) -> np.ndarray:
         """The current cloud's pose covariance (6, 6) in the body frame at its weighted mean

@@ -61,8 +61,21 @@ def _module_attribute(model: type[StrictModel]) -> type[StrictModel]:
     return model
 
 
+class GraphNoiseConfig(StrictModel):
+    """The measurement noise given to a GTSAM example file's constraints (null: the file's;
+    Victoria Park: 0.2 rad and 0.63 m for every sighting, as ``gtsam.load2D`` reads it):
+    the sightings' bearing and range sigmas, and a factor on the odometry's yaw sigma."""
+
+    bearing_sigma_rad: float | None = Field(None, gt=0, le=3.2)
+    range_sigma_m: float | None = Field(None, gt=0, le=100)
+    odometry_yaw_scale: float = Field(1.0, gt=0, le=1000)
+
+
+GRAPH_FILES = ("victoria_park.txt", "T1_city10000_04.txt", "w10000.graph")
+
+
 class DatasetConfig(StrictModel):
-    """Exactly one of a recording folder or a scenario YAML to simulate.
+    """Exactly one of a recording folder, a scenario YAML to simulate, or a GTSAM example file.
 
     Relative paths are resolved against the experiment file's folder. ``overrides``: KEY=VALUE
     changes of the scenario, as ``hullslam simulate --set`` takes them (e.g.
@@ -70,23 +83,40 @@ class DatasetConfig(StrictModel):
     scenario is rendered frame by frame as the run reaches it and never written, so memory
     and disk stay flat however long the mission (the 1 km lawn-mower at the sonar's 10 Hz);
     off, it is first written to RUN/recording/ (``hullslam show`` and other runs can read it).
+
+    ``gtsam``: one of the planar data sets shipped with gtsam (``GRAPH_FILES``, found by
+    ``gtsam.findExampleDataFile``), read as a constraint stream without front-ends: keyframe k
+    is pose k of the file (its time in the run folder is k), and the run is compared with
+    gtsam's batch optimisation of the same constraints (``hullslam.pipeline.graph``).
+    ``poses``: its first N poses only; ``noise``: the constraints' noise (Victoria Park).
     """
 
     recording: Path | None = None
     scenario: Path | None = None
+    gtsam: Literal[GRAPH_FILES] | None = None
+    poses: int | None = Field(None, ge=2)
+    noise: GraphNoiseConfig = GraphNoiseConfig()
     overrides: tuple[str, ...] = ()
     stream: bool = False
 
     @model_validator(mode="after")
     def _exactly_one(self) -> DatasetConfig:
-        if (self.recording is None) == (self.scenario is None):
-            raise ValueError("give exactly one of 'recording' (a folder) or 'scenario' (a "
-                             "scenario YAML to simulate)")
+        given = [k for k in ("recording", "scenario", "gtsam") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of 'recording' (a folder), 'scenario' (a "
+                             "scenario YAML to simulate) or 'gtsam' (one of gtsam's example "
+                             f"files: {', '.join(GRAPH_FILES)})")
         if self.overrides and self.scenario is None:
             raise ValueError("overrides change a scenario; a recording is read as it is")
         if self.stream and self.scenario is None:
             raise ValueError("stream renders a scenario as the run goes; a recording is read "
                              "as it is")
+        if self.gtsam is None and (self.poses is not None or
+                                   self.noise != GraphNoiseConfig()):
+            raise ValueError("poses and noise are for a 'gtsam' example file")
+        if self.gtsam not in (None, "victoria_park.txt") and self.noise != GraphNoiseConfig():
+            raise ValueError(f"noise: {self.gtsam} is a pose graph; noise changes Victoria "
+                             "Park's sightings and odometry")
         bad = [o for o in self.overrides if "=" not in o]
         if bad:
             raise ValueError(f"overrides: '{bad[0]}' is not KEY=VALUE")

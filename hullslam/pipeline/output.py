@@ -13,7 +13,12 @@ import numpy as np
 
 from hullslam.backend import Backend, Estimate
 from hullslam.config.base import dump_yaml
-from hullslam.evaluation.estimates import nees_metrics, pose_nees, write_landmarks_csv
+from hullslam.evaluation.estimates import (
+    association_scores,
+    nees_metrics,
+    pose_nees,
+    write_landmarks_csv,
+)
 from hullslam.evaluation.metrics import (
     describe_metric,
     path_length,
@@ -91,6 +96,22 @@ def experiment_metrics(est: Trajectory, gt: Trajectory | None, est_wTb: np.ndarr
     return m
 
 
+def write_diagnostics(path: Path, est: Estimate, per_keyframe: dict[str, np.ndarray]) -> None:
+    """diagnostics.csv: key, t and a back-end's series of one value per keyframe."""
+    columns = {"key": est.keys.astype(float), "t": est.t_s, **per_keyframe}
+    write_rows(path, list(columns),
+               [[f"{v:.9g}" for v in row] for row in zip(*columns.values(), strict=True)])
+
+
+def write_associations(path: Path, associations: Sequence[tuple[int, str, str | None]]
+                       ) -> dict[str, Metric]:
+    """associations.csv (key, the observation's id, the landmark the back-end gave it; empty:
+    none) and the association's pairwise precision and recall against the ids."""
+    write_rows(path, ["key", "given_id", "assigned"],
+               [[k, given, "" if got is None else got] for k, given, got in associations])
+    return association_scores([a[1] for a in associations], [a[2] for a in associations])
+
+
 def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[str, ...],
                       summaries: Sequence[FrontendSummary], update_ms: np.ndarray,
                       dataset: Dataset, saved: ExperimentConfig, title: str,
@@ -141,6 +162,8 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
         write_tum(run.path(f"trajectory_{name}.tum"), in_plate(other))
     if est.landmarks:
         write_landmarks_csv(run.path("landmarks.csv"), est.landmarks, est.landmark_cov)
+    if diagnostics.associations:
+        metrics |= write_associations(run.path("associations.csv"), diagnostics.associations)
     if gt_plate is not None:
         write_tum(run.path("trajectory_gt.tum"), gt_plate)
     times = {"back-end update": update_ms}
@@ -149,9 +172,7 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
             write_rows(run.path(name), list(table.header), [list(r) for r in table.rows])
         times |= {k: v for k, v in summary.times_ms.items() if len(v)}
     if per_keyframe:
-        columns = {"key": est.keys.astype(float), "t": est.t_s, **per_keyframe}
-        write_rows(run.path("diagnostics.csv"), list(columns),
-                   [[f"{v:.9g}" for v in row] for row in zip(*columns.values(), strict=True)])
+        write_diagnostics(run.path("diagnostics.csv"), est, per_keyframe)
     write_metrics(run.path("metrics.json"), metrics)
     plots = [plot_plate_trajectory(est_plate, gt_plate, label, run.path("plots/trajectory.png"),
                                    hull=rec.hull, objects=rec.objects)]

@@ -29,6 +29,7 @@ from hullslam.io.run import RunWriter, machine_load, peak_memory_mb
 from hullslam.pipeline import sources as src
 from hullslam.pipeline.config import SOURCE_NAMES, ExperimentConfig, FrontendConfig
 from hullslam.pipeline.dataset import Dataset, open_dataset
+from hullslam.pipeline.graph import run_graph
 from hullslam.pipeline.loop import (
     BackendRun,
     EveryNthFrame,
@@ -106,10 +107,15 @@ def run_experiment(config: ExperimentConfig, out: Path | str,
     itself holds config.yaml, run.json (the shared stages) and the comparison of the runs
     (what ``hullslam compare RUN/runs/*`` writes). RUN appears only when complete.
 
+    A ``dataset: {gtsam: FILE}`` streams that file's constraints into the back-ends instead
+    (``hullslam.pipeline.graph.run_graph``).
+
     base_dir: the experiment file's folder, against which relative dataset paths resolve.
     Returns a summary (one line per back-end). Raises HullSlamError for what the user can fix,
     at start-up where possible (an enabled source a back-end would drop, both or no datasets).
     """
+    if config.dataset.gtsam is not None:  # a constraint file: no sensors, no front-ends
+        return run_graph(config, out, progress)
     config = config.model_copy(update={"dataset": config.dataset.resolved(base_dir)})
     members = src.members(config)
     with threads(config.frontend.threads), RunWriter(out) as run:

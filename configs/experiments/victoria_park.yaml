@@ -1,0 +1,14 @@
+# Victoria Park (gtsam's victoria_park.txt: 6969 poses, odometry and 3640 sightings of 151
+# trees) through the particle filter, keyframe k = pose k, compared with gtsam's batch
+# optimisation of the same constraints (RUN/batch/). Known association (the file's ids) and
+# the filter's own maximum-likelihood association against those ids (precision, recall).
+#   hullslam run configs/experiments/victoria_park.yaml --out runs/victoria_park
+# iSAM2 is not in the list: on this file it stops at pose 1069 (experiments/victoria_park/
+# RESULTS.md says why). Study and numbers: experiments/victoria_park/.
+name: victoria_park
+seed: 0
+dataset: {gtsam: victoria_park.txt}
+backends:
+  - {name: particle_filter, particles: 500, label: pf_500_known}
+  - {name: particle_filter, particles: 500, data_association: maximum_likelihood,
+     label: pf_500_hidden_ids}
