@@ -63,21 +63,16 @@ def pose_diff(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dt, dr
 
 
-def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool, extra_updates: int) -> None:
-    """lawnmower_1km (s_max 160 m: the full 1.1 km, ~1.5 h), 1 s keyframes: wheels + IMU (gyro
-    + gravity) + sonar (truth + noise 2 mrad / 1 cm) + hull prior; against the truth and (lm)
-    batch LM (~30 min for the full mission: LM's iterates are Values that Python does not hold,
-    so pybind11 copies them into every custom factor call, benchmarks/backend/README.md 3a).
-    extra_updates: iSAM2 update() calls after the last keyframe, each printed with the variables
-    it relinearised and the graph error: converged, the first few relinearise and then none;
-    a Gauss-Newton cycle relinearises the same variables every time (README 3b)."""
+def hull_stream(s_max_m: float):
+    """lawnmower_1km up to s_max_m (160 m: the full 1.1 km), 1 s keyframes: the constraints
+    per keyframe (wheels + IMU (gyro + gravity) + sonar (truth + noise 2 mrad / 1 cm) + hull
+    prior), their times (K,), the true poses (K, 4, 4), their girth (K,) m and the mission."""
     scen = load_config(ScenarioConfig, "configs/scenarios/lawnmower_1km.yaml",
                        [f"mission.area.s_max_m={s_max_m}"])
     mission = simulate_mission(scen)
     ship = mission.ship_poses()
     idx = np.arange(0, len(ship.t), 10)
     t, wTb = ship.t[idx], from_quat(ship.position[idx], ship.quat[idx])
-    girth = mission.frame_motion.g[idx]
     odo = wheel_odometry(mission.wheels, t, WheelModel.from_config(scen.robot,
                                                                    scen.sensors.wheels))
     imu = imu_segments(mission.imu, t)
@@ -91,6 +86,17 @@ def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool, extra_updates: int)
             rel = inverse(wTb[k - 1]) @ wTb[k] @ gtsam.Pose3.Expmap(rng.normal(0, sig)).matrix()
             cs = [odo[k - 1], imu[k - 1], Odometry(k - 1, k, rel, np.diag(sig ** 2), "sonar")]
         per_key.append(cs + [HullSurfacePrior(k, 0.005, 0.01)])
+    return per_key, t, wTb, mission.frame_motion.g[idx], mission
+
+
+def hull_mission(cfg: Isam2Config, s_max_m: float, lm: bool, extra_updates: int) -> None:
+    """iSAM2 on ``hull_stream`` (s_max 160 m: ~1.5 h), against the truth and (lm)
+    batch LM (~30 min for the full mission: LM's iterates are Values that Python does not hold,
+    so pybind11 copies them into every custom factor call, benchmarks/backend/README.md 3a).
+    extra_updates: iSAM2 update() calls after the last keyframe, each printed with the variables
+    it relinearised and the graph error: converged, the first few relinearise and then none;
+    a Gauss-Newton cycle relinearises the same variables every time (README 3b)."""
+    per_key, t, wTb, girth, mission = hull_stream(s_max_m)
     be = make_backend(cfg, BackendContext(hull=mission.hull))
     wall, cpu = feed(be, per_key, t, every=500)
     est = be.estimate().wTb
