@@ -234,7 +234,11 @@ def planar_optimum(graph: PlanarGraph) -> PlanarSolution:
     poses). time_s: iSAM2 and LM together, ``lm_time_s`` LM alone.
     """
     planar_idx = [3, 4, 2]
-    isam = gtsam.ISAM2()
+    params = gtsam.ISAM2Params()
+    # QR: Cholesky met an indeterminate system on Victoria Park with some noise settings
+    # (tighter sightings, looser odometry yaw), QR factors the same graph without complaint.
+    params.setFactorization("QR")
+    isam = gtsam.ISAM2(params)
     every = gtsam.NonlinearFactorGraph()
     landmarks: dict[str, int] = {}
     start = time.perf_counter()
