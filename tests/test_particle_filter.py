@@ -232,3 +232,63 @@ def test_pf_run_same_seed_same_bits(pf_runs):
     a, b = pf_runs
     for f in ("trajectory_est.tum", "trajectory_best.tum", "diagnostics.csv"):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
+
+
+def lane_scene(x0_m: float, noise_seed: int):
+    """Relocalisation (a stand-in: sightings from the true poses plus noise, not a detector):
+    a straight 30 m run along x from x0_m, a keyframe every 0.5 m, 30 anodes of the a-priori map
+    scattered 0.8-2.5 m either side of the lane over x -5..55 m, seen ahead within 4 m and
+    +-60 deg (1 deg, 2 cm); the start known only as "somewhere on the 20 m lane x 0..20":
+    x = 10 m, sigma 6 m (the uniform's), y and heading known."""
+    rng = np.random.default_rng(noise_seed)
+    n_keyframes, step_m = 61, 0.5
+    wTb = planar(x0_m + step_m * np.arange(n_keyframes), np.zeros(n_keyframes),
+                 np.zeros(n_keyframes))
+    layout = np.random.default_rng(100)
+    objects = tuple(HullObject(f"a{j}", "anode", float(x), float(y), 0.3, 0.2) for j, (x, y) in
+                    enumerate(zip(layout.uniform(-5, 55, 30),
+                                  layout.choice([-1, 1], 30) * layout.uniform(0.8, 2.5, 30),
+                                  strict=True)))
+    sigmas = (0.01, 0.01, math.radians(0.2))
+    obs_cov = np.diag([math.radians(1.0) ** 2, 0.02 ** 2])
+    start = np.diag([1e-6, 1e-6, math.radians(1.0) ** 2, 6.0 ** 2, 0.05 ** 2, 1e-6])
+    per_key = [[PosePrior(0, planar(10.0, 0.0, 0.0), start)]]
+    for k in range(n_keyframes):
+        if k > 0:
+            e = rng.standard_normal(3) * sigmas
+            per_key.append([Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k] @ planar(*e),
+                                     odometry_cov(sigmas), "odometry")])
+        for o in objects:
+            p_b = (inverse(wTb[k]) @ np.array([o.s_m, o.g_m, 0.0, 1.0]))[:3]
+            r, b = float(np.hypot(p_b[0], p_b[1])), math.atan2(p_b[1], p_b[0])
+            if r < 4.0 and abs(b) < math.radians(60):
+                n = rng.standard_normal(2) * [math.radians(1.0), 0.02]
+                per_key[k].append(LandmarkObservation(k, o.id, b + n[0], r + n[1], obs_cov))
+    return wTb, objects, per_key, step_m
+
+
+@pytest.mark.parametrize(("x0_m", "noise_seed", "travel_m"), [(3.0, 0, 7.0), (0.0, 4, 10.0)])
+def test_relocalisation_on_the_a_priori_map(x0_m, noise_seed, travel_m):
+    """The filter finds itself on the map from a coarse start, matching sightings to map objects
+    only (ids hidden). Measured with 2000 particles over starts x0 = 0, 3, 7, 12, 15, 18, 20 m:
+    within 0.3 m for good after 1-10 m of travel (the issue's target: 20 m); the two cases here
+    are the slowest (7.0 m, 10.0 m). With 1000 particles the start x0 = 0 (1.7 sigma from the
+    prior's mean) kept no particle near the truth and locked onto a wrong place."""
+    wTb, objects, per_key, step_m = lane_scene(x0_m, noise_seed)
+    pf = make_backend(ParticleFilterConfig(particles=2000, data_association="maximum_likelihood",
+                                           new_landmarks=False, map_sigma_m=0.02),
+                      BackendContext(objects=objects, rng=np.random.default_rng(0)))
+    for k, cs in enumerate(per_key):
+        pf.add(Keyframe(k, float(k)), cs)
+    f = pf.diagnostics().filtered
+    err = np.linalg.norm(f.wTb[:, :3, 3] - wTb[:, :3, 3], axis=1)
+    assert err[0] > 2.0  # it did not start there
+    k_conv = next(k for k in range(len(err)) if np.all(err[k:] < 0.3))
+    assert k_conv * step_m == travel_m
+    # ... and is sure of it 2 m later (the cloud's sigma along the lane: 1.4 m at k_conv for
+    # x0 = 0, its last far particles dying out); from there every sighting the best particle
+    # matched went to its own anode (a few beyond the association gate match none).
+    assert np.all(np.sqrt(f.cov[k_conv + 4:, 3, 3]) < 0.1)
+    later = [(given, got) for k, given, got in pf.associations() if k >= k_conv + 4]
+    matched = [(given, got) for given, got in later if got is not None]
+    assert len(matched) > 0.8 * len(later) and all(given == got for given, got in matched)

@@ -674,7 +674,11 @@ class ParticleFilter:
         offset; returns the states (N, 3), the mean proposal covariance (3, 3), the log
         weights (N,) and the number of landmark observations left out as outliers."""
         chart = self._require_chart()
-        fast2 = self.config.proposal == "fastslam2"
+        # The first keyframe's states are drawn from the start prior alone and weighed by its
+        # measurements: every particle starts at the prior's mean, so a proposal conditioned
+        # there would pull them all onto one hypothesis (with a coarse start, the map object
+        # nearest the mean) and a relocalisation could never choose among the others.
+        fast2 = self.config.proposal == "fastslam2" and bool(self._levels)
         eps = self.rng.standard_normal((self.n, 3))
         gravity = [s for s in imu if s.key2 == k]
         mu, Sig, logw, outliers = x_hat, Sigma, np.zeros(self.n), 0
