@@ -28,7 +28,8 @@ from hullslam.trajectory import read_tum  # noqa: E402
 COLUMNS = (("traj_rmse_vs_batch_m", "poses RMSE m", "{:.2f}"),
            ("traj_max_vs_batch_m", "poses max m", "{:.1f}"),
            ("landmark_rmse_vs_batch_m", "landmarks RMSE m", "{:.2f}"),
-           ("time_s", "time s", "{:.1f}"),
+           ("time_s", "wall s", "{:.1f}"),
+           ("cpu_time_s", "CPU s", "{:.1f}"),
            ("backend_update_ms_median", "update median ms", "{:.1f}"),
            ("pf_ess_min_pct", "ESS min %", "{:.1f}"),
            ("association_precision", "assoc. precision", "{:.3f}"),
@@ -48,8 +49,9 @@ def main() -> None:
     print("| run | " + " | ".join(c[1] for c in COLUMNS) + " |")
     print("| --- " * (len(COLUMNS) + 1) + "|")
     for run in args.runs:
-        print(f"| {run.name}/batch | 0 | 0 | 0 | {metrics(run / 'batch')['time_s']:.1f} |"
-              + " |" * (len(COLUMNS) - 4))
+        b = metrics(run / "batch")
+        print(f"| {run.name}/batch | 0 | 0 | 0 | {b['time_s']:.1f} | "
+              f"{b['cpu_time_s']:.1f} |" + " |" * (len(COLUMNS) - 5))
         for child in sorted((run / "runs").iterdir()):
             m = metrics(child)
             cells = [fmt.format(m[k]) if m.get(k) is not None else "" for k, _, fmt in COLUMNS]

@@ -64,19 +64,20 @@ def run_graph(config: ExperimentConfig, out: Path | str, progress: Progress = no
     seed = config.seed or 0
     lines = []
     with RunWriter(out) as run:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         batch = planar_optimum(graph)
-        _write_solution(run, "batch/", batch, time.perf_counter() - t0)
+        _write_solution(run, "batch/", batch, time.perf_counter() - t0,
+                        time.process_time() - c0)
         for i, (label, member) in enumerate(members):
             rng = np.random.default_rng(np.random.SeedSequence([seed, i]))
             backend = make_backend(member.backend, BackendContext(rng=rng))
             r = BackendRun(label, backend, (SOURCE,))
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run_backends(_events(graph, prior, progress), [r], lambda t_s: prior)
-            elapsed = time.perf_counter() - t0
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             folder = "" if not config.backends else f"runs/{label}/"
             metrics = _write_backend(run, folder, member, backend, np.asarray(r.update_ms),
-                                     elapsed, batch)
+                                     elapsed, cpu, batch)
             rmse = metrics["traj_rmse_vs_batch_m"].value
             lines.append(f"{folder or label}: {len(graph.per_key)} poses in {elapsed:.1f} s, "
                          f"{rmse:.3f} m RMSE from the batch optimum")
@@ -103,19 +104,21 @@ def _trajectory(poses: np.ndarray) -> Trajectory:
     return Trajectory(np.arange(len(poses), dtype=float), xyz, quat, "world")
 
 
-def _write_solution(run: RunWriter, folder: str, s: PlanarSolution, time_s: float) -> None:
+def _write_solution(run: RunWriter, folder: str, s: PlanarSolution, time_s: float,
+                    cpu_s: float) -> None:
     write_tum(run.path(f"{folder}trajectory_est.tum"), _trajectory(s.poses))
     if s.landmarks:
         write_landmarks_csv(run.path(f"{folder}landmarks.csv"),
                             {k: np.append(v, 0.0) for k, v in s.landmarks.items()})
     write_metrics(run.path(f"{folder}metrics.json"), {
-        "time_s": Metric(time_s, "s"), "lm_time_s": Metric(s.lm_time_s, "s"),
+        "time_s": Metric(time_s, "s"), "cpu_time_s": Metric(cpu_s, "s"),
+        "lm_time_s": Metric(s.lm_time_s, "s"),
         "graph_error": Metric(s.error, "")})
 
 
 def _write_backend(run: RunWriter, folder: str, config: ExperimentConfig, backend: Backend,
-                   update_ms: np.ndarray, elapsed_s: float, batch: PlanarSolution
-                   ) -> dict[str, Metric]:
+                   update_ms: np.ndarray, elapsed_s: float, cpu_s: float,
+                   batch: PlanarSolution) -> dict[str, Metric]:
     est = backend.estimate()
     poses = planar(est.wTb)
     d = np.linalg.norm(poses[:, :2] - batch.poses[:, :2], axis=1)
@@ -134,6 +137,7 @@ def _write_backend(run: RunWriter, folder: str, config: ExperimentConfig, backen
                     "n_landmarks_vs_batch": Metric(len(common), "")}
     metrics |= {"n_landmarks": Metric(len(est.landmarks), ""),
                 "time_s": Metric(elapsed_s, "s"),
+                "cpu_time_s": Metric(cpu_s, "s"),
                 "batch_time_s": Metric(batch.time_s, "s"),
                 "backend_update_ms_median": Metric(float(np.median(update_ms)), "ms"),
                 "backend_update_ms_p95": Metric(float(np.percentile(update_ms, 95)), "ms"),
