@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (experiments may plot; the library may not)
@@ -45,17 +46,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--figure", type=Path)
+    parser.add_argument("--held-out-from", type=int, default=2000,
+                        help="also the poses' RMSE from this pose on (the part of the file a "
+                             "noise fit on the poses before it did not see)")
     args = parser.parse_args()
-    print("| run | " + " | ".join(c[1] for c in COLUMNS) + " |")
-    print("| --- " * (len(COLUMNS) + 1) + "|")
+    held = f"poses {args.held_out_from}+ RMSE m"
+    print("| run | " + " | ".join(c[1] for c in COLUMNS) + f" | {held} |")
+    print("| --- " * (len(COLUMNS) + 2) + "|")
     for run in args.runs:
         b = metrics(run / "batch")
         print(f"| {run.name}/batch | 0 | 0 | 0 | {b['time_s']:.1f} | "
-              f"{b['cpu_time_s']:.1f} |" + " |" * (len(COLUMNS) - 5))
+              f"{b['cpu_time_s']:.1f} |" + " |" * (len(COLUMNS) - 4))
+        batch = read_tum(run / "batch" / "trajectory_est.tum").position[args.held_out_from:]
         for child in sorted((run / "runs").iterdir()):
             m = metrics(child)
             cells = [fmt.format(m[k]) if m.get(k) is not None else "" for k, _, fmt in COLUMNS]
-            print(f"| {run.name}/{child.name} | " + " | ".join(cells) + " |")
+            est = read_tum(child / "trajectory_est.tum").position[args.held_out_from:]
+            rmse = float(np.sqrt(np.mean(np.sum((est - batch) ** 2, axis=1))))
+            print(f"| {run.name}/{child.name} | " + " | ".join(cells) + f" | {rmse:.2f} |")
     if args.figure is None:
         return
     first = args.runs[0]
