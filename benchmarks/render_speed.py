@@ -19,9 +19,9 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hullslam.config.schema import SonarConfig, WorldConfig  # noqa: E402
-from hullslam.hull.objects import build_objects  # noqa: E402
 from hullslam.hull.surface import Hull  # noqa: E402
 from hullslam.sim.appearance import Appearance  # noqa: E402
+from hullslam.sim.objects import build_objects  # noqa: E402
 from hullslam.sim.sonar import SonarRenderer  # noqa: E402
 
 cv2.setNumThreads(1)

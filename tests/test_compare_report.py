@@ -17,8 +17,9 @@ from hullslam.cli import main
 from hullslam.config.schema import HullConfig
 from hullslam.evaluation.compare import compare_runs, shared_map, table_rows
 from hullslam.evaluation.metrics import Metric, write_metrics
-from hullslam.hull.objects import HullObject, write_objects_yaml
+from hullslam.hull.objects import HullObject
 from hullslam.io.csvio import write_table
+from hullslam.io.objects import write_objects_yaml
 from hullslam.io.recording import HullFile
 from hullslam.trajectory import Trajectory, planar_quat, write_tum
 from hullslam.viz.compare import compare_to_folder, magnification

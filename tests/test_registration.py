@@ -372,8 +372,8 @@ def test_combined_rotation_lateral_forward_planar():
 
 def test_combined_motion_on_rendered_hull_frames():
     from hullslam.config.schema import ScenarioConfig
-    from hullslam.hull.objects import build_objects
     from hullslam.sim.appearance import Appearance
+    from hullslam.sim.objects import build_objects
     from hullslam.sim.sonar import SonarRenderer
 
     cfg = ScenarioConfig()

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hullslam.config import ScenarioConfig, load_config
-from hullslam.hull.objects import build_objects, read_objects_yaml, write_objects_yaml
+from hullslam.io.objects import read_objects_yaml, write_objects_yaml
+from hullslam.sim.objects import build_objects
 from hullslam.sim.robot import slip_intervals
 from hullslam.sim.scenario import simulate_mission
 

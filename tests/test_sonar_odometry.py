@@ -155,8 +155,8 @@ def write_resting_recording(out, wheel_speed_mps: float, up_body=(0.0, -1.0, 0.0
     ``wheel_speed_mps`` with their noise, the gyro at rest, the accelerometer reading g along
     ``up_body`` (heading +s on the port side: up is to the right), a depth.csv if given."""
     from hullslam.config.schema import ScenarioConfig
-    from hullslam.hull.objects import build_objects
     from hullslam.sim.appearance import Appearance
+    from hullslam.sim.objects import build_objects
     from hullslam.sim.sonar import SonarRenderer
 
     cfg = ScenarioConfig()

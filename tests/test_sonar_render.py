@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from hullslam.config.schema import SonarConfig, WorldConfig
-from hullslam.hull.objects import build_objects
 from hullslam.hull.surface import Hull
 from hullslam.sim.appearance import Appearance
+from hullslam.sim.objects import build_objects
 from hullslam.sim.sonar import SonarRenderer
 
 HULL = Hull()

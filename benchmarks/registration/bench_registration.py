@@ -219,8 +219,8 @@ def sonar_run(n_pairs: int, seed: int, poses: tuple[tuple[float, float], ...] = 
               (150.0, 12.0))) -> list[str]:
     """Markdown rows: register_sonar errors on rendered frame pairs per start pose and method."""
     from hullslam.config.schema import ScenarioConfig
-    from hullslam.hull.objects import build_objects
     from hullslam.sim.appearance import Appearance
+    from hullslam.sim.objects import build_objects
     from hullslam.sim.sonar import SonarRenderer
 
     cfg = ScenarioConfig()

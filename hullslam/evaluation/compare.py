@@ -20,8 +20,9 @@ import numpy as np
 from hullslam import HullSlamError
 from hullslam.config.base import read_yaml, validate
 from hullslam.evaluation.metrics import Metric, describe_metric
-from hullslam.hull.objects import HullObject, read_objects_yaml
+from hullslam.hull.objects import HullObject
 from hullslam.io.csvio import read_table, write_rows
+from hullslam.io.objects import read_objects_yaml
 from hullslam.io.recording import HullFile
 from hullslam.trajectory import Trajectory, read_tum
 

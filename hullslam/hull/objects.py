@@ -4,29 +4,18 @@ Every object is an axis-aligned rectangle in the hull chart (s, g): centre (s_m,
 along s, width_m along g, height_m the protrusion along the outward normal (anodes, bilge keel,
 weld beads). Holes and sea-chest gratings are openings (height 0, no acoustic return).
 
-``objects.yaml`` (contract, part of the recording folder)::
-
-    objects:
-      - {id: butt_008, type: weld_butt, s_m: 96.0, g_m: 27.1, length_m: 0.025, width_m: 54.3,
-         height_m: 0.004, label: null}
+The map is built from a scenario by ``hullslam.sim.objects.build_objects`` and read and written
+as the recording's ``objects.yaml`` by ``hullslam.io.objects``.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
-import yaml
-
-from hullslam import HullSlamError
-from hullslam.config.base import read_yaml, validate
-from hullslam.config.schema import ObjectConfig, WorldConfig
-from hullslam.hull.surface import Hull
 
 LINE_TYPES = ("weld_butt", "weld_seam")  # thin lines; looked up per family by sorted search
 OPENING_TYPES = ("hole", "sea_chest_grating")
-FIELDS = ("id", "type", "s_m", "g_m", "length_m", "width_m", "height_m", "label")
 
 
 @dataclass(frozen=True)
@@ -51,78 +40,6 @@ class HullObject:
     @property
     def is_opening(self) -> bool:
         return self.type in OPENING_TYPES
-
-
-def build_objects(world: WorldConfig, hull: Hull) -> list[HullObject]:
-    """All objects of a world on a hull, sorted by id.
-
-    Weld butts cross the ship (full girth) every ``butt_spacing_m`` from ``butt_offset_m`` over
-    the hull length ("butt_012" is the butt at s = offset + 12 * spacing); weld seams run along
-    the whole ship every ``seam_spacing_m`` of girth ("seam_03" at g = 3 * spacing; none at the
-    waterline g = 0); the bilge keel sits on the middle of the port bilge; then ``world.objects``.
-
-    Raises:
-        HullSlamError: an id occurs twice (in the config, or clashing with a generated one).
-    """
-    girth = float(hull.girth_total_m)
-    out: list[HullObject] = []
-    n_butts = int(np.floor((hull.length_m - world.butt_offset_m) / world.butt_spacing_m + 1e-9))
-    for k in range(n_butts + 1):
-        s = world.butt_offset_m + k * world.butt_spacing_m
-        if s <= hull.length_m:
-            out.append(HullObject(f"butt_{k:03d}", "weld_butt", float(s), 0.5 * girth,
-                                  world.weld_width_m, girth, world.weld_height_m))
-    k = 1
-    while k * world.seam_spacing_m < girth - 1e-9:
-        out.append(HullObject(f"seam_{k:02d}", "weld_seam", 0.5 * hull.length_m,
-                              k * world.seam_spacing_m, hull.length_m, world.weld_width_m,
-                              world.weld_height_m))
-        k += 1
-    if world.bilge_keel:
-        s0, s1 = world.bilge_keel_s_m
-        br = hull.girth_breaks_m
-        out.append(HullObject("bilge_keel", "bilge_keel", 0.5 * (s0 + s1),
-                              float(0.5 * (br[1] + br[2])),
-                              abs(s1 - s0), world.bilge_keel_width_m, world.bilge_keel_height_m))
-    generated = {o.id for o in out}
-    seen: set[str] = set()
-    for i, o in enumerate(world.objects):
-        if o.id in seen or o.id in generated:
-            raise HullSlamError(f"world.objects[{i}].id: duplicate object id '{o.id}'")
-        seen.add(o.id)
-        out.append(HullObject(o.id, o.type, o.s_m, o.g_m, o.length_m, o.width_m, o.height_m,
-                              o.label))
-    return sorted(out, key=lambda o: o.id)
-
-
-def write_objects_yaml(path: Path | str, objects: list[HullObject] | tuple[HullObject, ...]
-                       ) -> None:
-    """Write ``objects.yaml`` (format in the module docstring)."""
-    rows = [{k: asdict(o)[k] for k in FIELDS} for o in objects]
-    for row in rows:  # plain floats, so the file reads back without numpy tags
-        for k in ("s_m", "g_m", "length_m", "width_m", "height_m"):
-            row[k] = float(row[k])
-    Path(path).write_text(yaml.safe_dump({"objects": rows}, sort_keys=False), encoding="utf-8")
-
-
-def read_objects_yaml(path: Path | str) -> list[HullObject]:
-    """Read ``objects.yaml``; every entry is validated like a config ``ObjectConfig``.
-
-    Raises:
-        HullSlamError: naming the file and the entry index and field at fault, or a duplicate id.
-    """
-    data = read_yaml(path)
-    if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
-        raise HullSlamError(f"{path}: expected a mapping with an 'objects' list")
-    out, seen = [], set()
-    for i, entry in enumerate(data["objects"]):
-        cfg = validate(ObjectConfig, entry, f"{path}: objects[{i}]")
-        if cfg.id in seen:
-            raise HullSlamError(f"{path}: objects[{i}].id: duplicate object id '{cfg.id}'")
-        seen.add(cfg.id)
-        out.append(HullObject(cfg.id, cfg.type, cfg.s_m, cfg.g_m, cfg.length_m, cfg.width_m,
-                              cfg.height_m, cfg.label))
-    return out
 
 
 @dataclass(frozen=True)

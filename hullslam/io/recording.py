@@ -30,10 +30,11 @@ from hullslam import HullSlamError
 from hullslam.config.base import StrictModel, read_yaml, validate
 from hullslam.config.schema import HullConfig, RobotConfig, SensorsConfig
 from hullslam.geometry.sonar import SonarGeometry
-from hullslam.hull.objects import HullObject, read_objects_yaml, write_objects_yaml
+from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
 from hullslam.io.atomic import AtomicFolder
 from hullslam.io.csvio import read_table, write_rows, write_table
+from hullslam.io.objects import read_objects_yaml, write_objects_yaml
 from hullslam.measurements import (
     KINDS,
     DepthSeries,

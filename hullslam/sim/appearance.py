@@ -202,7 +202,8 @@ class Appearance:
     """Reflectivity and relief of the hull world, deterministic from the generator's state.
 
     Args:
-        world: fouling and weld parameters. hull: the chart. objects: the map (``build_objects``).
+        world: fouling and weld parameters. hull: the chart. objects: the map
+            (``hullslam.sim.objects.build_objects``).
         path: the robot's path (t_s, s_m, g_m) arrays (robot centre, chart m); the area within
             ``clean_width_m / 2`` of it is cleaned from the time the robot passes. None: never.
         rng: draws the noise seeds once (the appearance itself has no randomness afterwards).

@@ -13,11 +13,12 @@ from scipy.spatial.transform import Rotation
 from hullslam import HullSlamError
 from hullslam.config.base import dump_yaml
 from hullslam.config.schema import ScenarioConfig
-from hullslam.hull.objects import HullObject, build_objects
+from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
 from hullslam.io.recording import HullFile, Recording, RecordingWriter, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.appearance import Appearance
+from hullslam.sim.objects import build_objects
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
 from hullslam.sim.sensors import (
     depth_offset,
