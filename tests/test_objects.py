@@ -7,15 +7,11 @@ import pytest
 
 from hullslam import HullSlamError
 from hullslam.config.schema import WorldConfig
-from hullslam.hull.objects import (
-    HullObject,
-    ObjectIndex,
-    build_objects,
-    read_objects_yaml,
-    write_objects_yaml,
-)
+from hullslam.hull.objects import HullObject, ObjectIndex
 from hullslam.hull.surface import Hull
+from hullslam.io.objects import read_objects_yaml, write_objects_yaml
 from hullslam.sim.appearance import Appearance, CleanRaster
+from hullslam.sim.objects import build_objects
 
 HULL = Hull()
 ANODE = {"id": "anode_7", "type": "anode", "s_m": 50.0, "g_m": 4.0, "length_m": 0.6,
