@@ -94,7 +94,8 @@ def test_an_empty_file_is_refused(tmp_path):
 
 @pytest.mark.parametrize("overrides, message", [
     (["backend.nam=dead_reckoning"], r"^--set backend\.nam=dead_reckoning: unknown key"),
-    (["sonar.n_beams=1"], r"^--set sonar\.n_beams=1: must be greater than or equal to 8$"),
+    (["sonar.n_beams=1"], r"^--set sonar\.n_beams=1: must be greater than or equal to 2$"),
+    (["sonar.n_beams=4"], r"n_beams=4: the simulator renders 8\.\.2048"),
     (["backend=3"], r"^--set backend=3: must be a valid dictionary"),
     (["backend={name: isam2, relinearize_skipp: 2}"],
      r"^--set backend=\{name: isam2, relinearize_skipp: 2\}: backend\.relinearize_skipp: "

@@ -144,23 +144,47 @@ class WaterlineConfig(StrictModel):
     wave_speed_mps: float = Field(1.5, gt=0, le=20)
 
 
-class SonarConfig(StrictModel):
+class SonarGeometryConfig(StrictModel):
+    """A forward-looking sonar's image geometry and its mount on the robot (m, deg): the fields
+    of ``SonarGeometry``, with its defaults, as the simulator's ``sonar`` section and a
+    recording's ``sonar.yaml`` (``hullslam.io.recording.SonarFile``) both hold them."""
+
+    fov_deg: float = Field(SonarGeometry.fov_deg, gt=0, le=360)
+    n_beams: int = Field(SonarGeometry.n_beams, ge=2)
+    range_min_m: float = Field(SonarGeometry.range_min_m, ge=0)
+    range_max_m: float = Field(SonarGeometry.range_max_m, gt=0)
+    n_range_bins: int = Field(SonarGeometry.n_range_bins, ge=2)
+    tilt_deg: float = Field(SonarGeometry.tilt_deg, ge=-90, le=90)
+    elevation_width_deg: float = Field(SonarGeometry.elevation_width_deg, gt=0, le=180)
+    height_m: float = SonarGeometry.height_m
+    mount_x_m: float = SonarGeometry.mount_x_m
+    mount_y_m: float = SonarGeometry.mount_y_m
+
+    @model_validator(mode="after")
+    def _ranges(self) -> SonarGeometryConfig:
+        if self.range_max_m <= self.range_min_m:
+            raise ValueError("range_max_m must be greater than range_min_m")
+        return self
+
+    def geometry(self) -> SonarGeometry:
+        return SonarGeometry(**{k: getattr(self, k) for k in SonarGeometryConfig.model_fields})
+
+
+# What the renderer supports (and keeps a frame's memory bounded): name -> (min, max).
+SIMULATED_SONAR_LIMITS = {
+    "fov_deg": (1, 180), "n_beams": (8, 2048), "range_min_m": (0, 50), "range_max_m": (0.5, 100),
+    "n_range_bins": (16, 4096), "tilt_deg": (-30, 90), "elevation_width_deg": (1, 60),
+    "height_m": (0, 2), "mount_x_m": (-3, 3), "mount_y_m": (-3, 3)}
+
+
+class SonarConfig(SonarGeometryConfig):
     """BlueView M900-2250-130 at 2250 kHz (thesis Table 3-1, A-1); defaults sized for speed.
 
     Native size: n_beams 768, n_range_bins 1666, range_min_m 0 (6 mm bins over 10 m).
+    The geometry fields are ``SonarGeometryConfig``'s; the rest is how the simulator renders.
     """
 
-    fov_deg: float = Field(130.0, gt=1, le=180)
-    n_beams: int = Field(256, ge=8, le=2048)
-    range_min_m: float = Field(0.2, ge=0, le=50)
-    range_max_m: float = Field(10.0, gt=0.5, le=100)
-    n_range_bins: int = Field(512, ge=16, le=4096)
-    tilt_deg: float = Field(10.0, ge=-30, le=90)
-    elevation_width_deg: float = Field(20.0, gt=1, le=60)
     beam_width_deg: float = Field(1.0, gt=0.05, le=10)  # horizontal (azimuth) beam width
-    height_m: float = Field(0.306, ge=0, le=2)
-    mount_x_m: float = Field(1.141, ge=-3, le=3)
-    mount_y_m: float = Field(0.0, ge=-3, le=3)
     rate_hz: float = Field(10.0, gt=0, le=50)
     speckle_looks: float = Field(1.0, ge=0.5, le=100)  # 1 = fully developed speckle
     # Share of the speckle fixed to the hull (the same scatterers seen again from nearly the
@@ -176,30 +200,30 @@ class SonarConfig(StrictModel):
     waterline: WaterlineConfig = WaterlineConfig()
 
     @model_validator(mode="after")
-    def _ranges(self) -> SonarConfig:
-        if self.range_max_m <= self.range_min_m:
-            raise ValueError("range_max_m must be greater than range_min_m")
+    def _simulated(self) -> SonarConfig:
+        for name, (lo, hi) in SIMULATED_SONAR_LIMITS.items():
+            if not lo <= getattr(self, name) <= hi:
+                raise ValueError(f"{name}={getattr(self, name)}: the simulator renders "
+                                 f"{lo}..{hi}")
         return self
-
-    def geometry(self) -> SonarGeometry:
-        return SonarGeometry(
-            fov_deg=self.fov_deg, n_beams=self.n_beams, range_min_m=self.range_min_m,
-            range_max_m=self.range_max_m, n_range_bins=self.n_range_bins,
-            tilt_deg=self.tilt_deg, elevation_width_deg=self.elevation_width_deg,
-            height_m=self.height_m, mount_x_m=self.mount_x_m, mount_y_m=self.mount_y_m,
-        )
 
 
 # --- robot and sensors ---------------------------------------------------------------------
-class RobotConfig(StrictModel):
+class RobotGeometry(StrictModel):
     """Tricycle crawler (thesis eq. 3-2..3-5): front wheel steered at arm_m ahead of the centre.
 
     The body origin (centre) is the midpoint of the rear axle, the robot's centre of rotation.
+    The simulator's ``robot`` section and a recording's ``robot.yaml`` both hold these fields.
     """
 
     arm_m: float = Field(0.8, gt=0.1, le=3)  # l: front wheel to centre
     track_m: float = Field(0.9, gt=0.1, le=3)  # distance between the rear wheels
     wheel_radius_m: float = Field(0.1, gt=0.01, le=1)
+
+
+class RobotConfig(RobotGeometry):
+    """The simulated robot: its geometry and how its autopilot drives."""
+
     max_steer_deg: float = Field(70.0, gt=1, le=89)
     max_steer_rate_deg_s: float = Field(30.0, gt=0, le=360)
     max_accel_mps2: float = Field(0.05, gt=0, le=2)

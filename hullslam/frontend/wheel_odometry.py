@@ -37,7 +37,7 @@ import numpy as np
 
 from hullslam import HullSlamError
 from hullslam.config.backend import KeyframePolicy
-from hullslam.config.schema import RobotConfig, WheelEncoderConfig
+from hullslam.config.schema import RobotGeometry, WheelEncoderConfig
 from hullslam.constraints import Constraint, Keyframe, Odometry, planar_covariance
 from hullslam.frontend.base import FrontendContext, FrontendSummary
 from hullslam.frontend.history import SensorHistory
@@ -78,8 +78,8 @@ class WheelModel:
     last good sample).
     """
 
-    arm_m: float = 0.8
-    track_m: float = 0.9
+    arm_m: float = RobotGeometry().arm_m
+    track_m: float = RobotGeometry().track_m
     speed_sigma_mps: float = 0.0025
     steer_sigma_rad: float = math.radians(0.06)
     floor_frac: float = 0.06
@@ -92,7 +92,7 @@ class WheelModel:
     gap_speed_sigma_mps: float = 0.2
 
     @classmethod
-    def from_config(cls, robot: RobotConfig, wheels: WheelEncoderConfig, **kw: float
+    def from_config(cls, robot: RobotGeometry, wheels: WheelEncoderConfig, **kw: float
                     ) -> WheelModel:
         """The model for a robot and its encoders: white noise plus the quantisation variance
         of one pulse per sample period (conservative: counts carry over, so it does not add

@@ -14,21 +14,29 @@ or a malformed YAML raise a HullSlamError naming the file (and the row).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 import yaml
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from hullslam import HullSlamError
 from hullslam.config.base import StrictModel, read_yaml, validate
-from hullslam.config.schema import HullConfig, RobotConfig, SensorsConfig
+from hullslam.config.schema import (
+    HullConfig,
+    RobotConfig,
+    RobotGeometry,
+    SensorsConfig,
+    SonarGeometryConfig,
+)
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
@@ -51,49 +59,41 @@ FRAME_NAME = "{:06d}.png"
 POSE_COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
 
 
-class SonarFile(StrictModel):
-    """sonar.yaml: the sonar's image geometry and its mount on the robot (m, deg)."""
+class SonarFile(SonarGeometryConfig):
+    """sonar.yaml: the sonar's image geometry and its mount on the robot (m, deg), every field
+    of ``SonarGeometryConfig`` given; optionally the bearing of each beam (a non-uniform
+    table), the ping rate and the model."""
 
-    fov_deg: float = Field(gt=0, le=360)
-    n_beams: int = Field(ge=2)
-    range_min_m: float = Field(ge=0)
-    range_max_m: float = Field(gt=0)
-    n_range_bins: int = Field(ge=2)
-    tilt_deg: float = Field(ge=-90, le=90)
-    elevation_width_deg: float = Field(gt=0, le=180)
-    height_m: float
-    mount_x_m: float
-    mount_y_m: float
     bearings_deg: list[float] | None = None
     rate_hz: float | None = Field(None, gt=0)
     model: str | None = None
 
+    @model_validator(mode="before")
+    @classmethod
+    def _complete(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            missing = [k for k in SonarGeometryConfig.model_fields if k not in data]
+            if missing:
+                raise ValidationError.from_exception_data(cls.__name__, [
+                    {"type": "missing", "loc": (k,), "input": data} for k in missing])
+        return data
+
     @model_validator(mode="after")
-    def _consistent(self) -> SonarFile:
-        if self.range_max_m <= self.range_min_m:
-            raise ValueError("range_max_m must be greater than range_min_m")
+    def _bearings(self) -> SonarFile:
         if self.bearings_deg is not None and len(self.bearings_deg) != self.n_beams:
             raise ValueError(f"bearings_deg lists {len(self.bearings_deg)} bearings, "
                              f"n_beams is {self.n_beams}")
         return self
 
     def geometry(self) -> SonarGeometry:
-        data = self.model_dump(exclude={"rate_hz", "model"})
-        if data["bearings_deg"] is not None:
-            data["bearings_deg"] = tuple(data["bearings_deg"])
-        return SonarGeometry(**data)
+        bearings = None if self.bearings_deg is None else tuple(self.bearings_deg)
+        return dataclasses.replace(super().geometry(), bearings_deg=bearings)
 
     @classmethod
     def from_geometry(cls, geometry: SonarGeometry, rate_hz: float | None = None) -> SonarFile:
-        return cls(
-            fov_deg=geometry.fov_deg, n_beams=geometry.n_beams,
-            range_min_m=geometry.range_min_m, range_max_m=geometry.range_max_m,
-            n_range_bins=geometry.n_range_bins, tilt_deg=geometry.tilt_deg,
-            elevation_width_deg=geometry.elevation_width_deg, height_m=geometry.height_m,
-            mount_x_m=geometry.mount_x_m, mount_y_m=geometry.mount_y_m,
-            bearings_deg=None if geometry.bearings_deg is None else list(geometry.bearings_deg),
-            rate_hz=rate_hz,
-        )
+        data = {k: getattr(geometry, k) for k in SonarGeometryConfig.model_fields}
+        bearings = None if geometry.bearings_deg is None else list(geometry.bearings_deg)
+        return cls(**data, bearings_deg=bearings, rate_hz=rate_hz)
 
 
 class PlateOrigin(StrictModel):
@@ -118,28 +118,24 @@ class HullFile(StrictModel):
         return s, g
 
 
-class RobotFile(StrictModel):
+class RobotFile(RobotGeometry):
     """robot.yaml: the robot's calibration, what a user knows from its drawings and datasheets.
 
-    The tricycle geometry (m) and the sensors' specifications: encoder resolution and noise,
-    IMU noise densities and bias stability, the depth sensor's accuracy and its lever arm in the
-    body frame. Without it the schema defaults are assumed (and a note says so).
+    The tricycle geometry (``RobotGeometry``, m) and the sensors' specifications: encoder
+    resolution and noise, IMU noise densities and bias stability, the depth sensor's accuracy
+    and its lever arm in the body frame. Without it the schema defaults are assumed (and a
+    note says so).
     """
 
-    arm_m: float = Field(0.8, gt=0.1, le=3)  # front wheel to the rear-axle centre
-    track_m: float = Field(0.9, gt=0.1, le=3)  # distance between the rear wheels
-    wheel_radius_m: float = Field(0.1, gt=0.01, le=1)
     sensors: SensorsConfig = SensorsConfig()
 
     @classmethod
-    def from_config(cls, robot: RobotConfig, sensors: SensorsConfig) -> RobotFile:
-        return cls(arm_m=robot.arm_m, track_m=robot.track_m,
-                   wheel_radius_m=robot.wheel_radius_m, sensors=sensors)
+    def from_config(cls, robot: RobotGeometry, sensors: SensorsConfig) -> RobotFile:
+        return cls(**{k: getattr(robot, k) for k in RobotGeometry.model_fields}, sensors=sensors)
 
     def robot(self) -> RobotConfig:
         """The geometry as a RobotConfig (path-follower fields at their defaults)."""
-        return RobotConfig(arm_m=self.arm_m, track_m=self.track_m,
-                           wheel_radius_m=self.wheel_radius_m)
+        return RobotConfig(**{k: getattr(self, k) for k in RobotGeometry.model_fields})
 
 
 @dataclass(frozen=True)
