@@ -5,7 +5,10 @@ depth 10 Hz; keyframes every 3rd frame) streams through ``keyframe_events`` and
 ``run_backends`` with stages that do nothing (six no-op front-ends, a no-op back-end): what is
 left is the loop (stream interleaving, holding frames until every series reached them,
 dispatch, timing). Then the built-in wheel, IMU, depth and hull front-ends with the no-op
-back-end: total minus their own measured time is the loop's share again.
+back-end: total minus their own measured time is the loop's share again. Times are wall clock
+(the stages' own are timed by the pipeline); "CPU ms/kf" is the process's CPU time for the
+whole run, which another job on the machine does not inflate (with no-op stages it is the
+loop's own cost).
 
     python benchmarks/pipeline/bench_loop.py [--keyframes 3000] [--repeat 3]
 """
@@ -62,14 +65,15 @@ def mission(n_keyframes: int) -> Recording:
                      imu, depth, render=lambda k: image)
 
 
-def run(rec: Recording, frontends: dict) -> tuple[float, float, int]:
+def run(rec: Recording, frontends: dict) -> tuple[float, float, float, int]:
+    """Wall s of the whole run, wall s inside the stages, CPU s of the whole run, keyframes."""
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     events = keyframe_events(rec, frontends, EveryNthFrame(3), timings_s=timings)
     start = lambda t: None  # noqa: E731 (the no-op back-end takes anything)
     n = run_backends(events, [BackendRun("null", NullBackend(), tuple(frontends))], start)
-    total = time.perf_counter() - t0
-    return total, sum(timings.values()), n
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return total, sum(timings.values()), cpu, n
 
 
 def main() -> None:
@@ -87,12 +91,13 @@ def main() -> None:
     }
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
           f"{a.keyframes} keyframes, {len(rec)} frames; best of {a.repeat}")
-    print(f"{'stages':36s} {'total ms/kf':>12s} {'stages ms/kf':>13s} {'loop ms/kf':>11s}")
+    print(f"{'stages':36s} {'total ms/kf':>12s} {'stages ms/kf':>13s} {'loop ms/kf':>11s} "
+          f"{'CPU ms/kf':>10s}")
     for label, make in cases.items():
         best = min((run(rec, make()) for _ in range(a.repeat)), key=lambda r: r[0] - r[1])
-        total, stages, n = best
+        total, stages, cpu, n = best
         print(f"{label:36s} {1e3 * total / n:12.4f} {1e3 * stages / n:13.4f} "
-              f"{1e3 * (total - stages) / n:11.4f}")
+              f"{1e3 * (total - stages) / n:11.4f} {1e3 * cpu / n:10.4f}")
 
 
 if __name__ == "__main__":
