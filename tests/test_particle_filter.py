@@ -10,6 +10,7 @@ the first pose known.
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -292,3 +293,22 @@ def test_relocalisation_on_the_a_priori_map(x0_m, noise_seed, travel_m):
     later = [(given, got) for k, given, got in pf.associations() if k >= k_conv + 4]
     matched = [(given, got) for given, got in later if got is not None]
     assert len(matched) > 0.8 * len(later) and all(given == got for given, got in matched)
+
+
+def test_gravity_without_a_hull_is_switched_off_with_a_note(tmp_path, tiny_recording):
+    """Without hull.yaml the world is the plate frame, whose z is not up: the filter's IMU
+    gravity direction cannot be used, which the run says (it was dropped silently)."""
+    rec = tmp_path / "rec"
+    shutil.copytree(tiny_recording, rec, ignore=shutil.ignore_patterns("hull.yaml", "frames"))
+    (rec / "frames").symlink_to(tiny_recording / "frames", target_is_directory=True)
+    path = tmp_path / "pf.yaml"
+    path.write_text(yaml.safe_dump({
+        "name": "pf_plate", "dataset": {"recording": "rec"},
+        "sources": {"sonar": False, "imu": True},
+        "backend": {"name": "particle_filter", "particles": 50}}))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, ["--quiet", "run", str(path), "--out", str(out)],
+                                catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    notes = json.loads((out / "run.json").read_text())["notes"]
+    assert any("gravity direction is off for particle_filter" in n for n in notes), notes
