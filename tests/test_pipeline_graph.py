@@ -8,6 +8,7 @@ association 8.9 cm, pairwise precision 0.80 and recall 1.0 (19 trees for 22: wit
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +17,10 @@ from click.testing import CliRunner
 from pydantic import ValidationError
 
 from hullslam.cli import main
+from hullslam.config.base import load_config
 from hullslam.evaluation.estimates import read_landmarks_csv
-from hullslam.pipeline.config import DatasetConfig
+from hullslam.pipeline import check_experiment
+from hullslam.pipeline.config import DatasetConfig, ExperimentConfig
 from hullslam.trajectory import read_tum
 
 
@@ -75,3 +78,15 @@ def test_graph_dataset_options_are_checked():
         DatasetConfig(recording="rec", poses=10)
     with pytest.raises(ValidationError, match="pose graph"):
         DatasetConfig(gtsam="w10000.graph", noise={"range_sigma_m": 0.1})
+
+
+def test_shipped_filter_experiments_validate():
+    """configs/experiments/victoria_park.yaml and quickstart_pf.yaml load and (the hull one)
+    pass the start-up checks of hullslam run."""
+    root = Path(__file__).resolve().parents[1] / "configs" / "experiments"
+    vp = load_config(ExperimentConfig, root / "victoria_park.yaml")
+    assert vp.dataset.gtsam == "victoria_park.txt"
+    assert [b.data_association for b in vp.backends] == ["known", "maximum_likelihood"]
+    qs = load_config(ExperimentConfig, root / "quickstart_pf.yaml")
+    assert [b.name for b in qs.backends] == ["isam2", "particle_filter", "dead_reckoning"]
+    check_experiment(qs)
