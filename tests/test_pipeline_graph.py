@@ -90,3 +90,14 @@ def test_shipped_filter_experiments_validate():
     qs = load_config(ExperimentConfig, root / "quickstart_pf.yaml")
     assert [b.name for b in qs.backends] == ["isam2", "particle_filter", "dead_reckoning"]
     check_experiment(qs)
+
+
+def test_graph_run_refuses_sources(tmp_path):
+    path = tmp_path / "vp.yaml"
+    path.write_text(yaml.safe_dump({"name": "vp", "sources": {"wheels": True},
+                                    "dataset": {"gtsam": "victoria_park.txt", "poses": 10}}))
+    result = CliRunner().invoke(main, ["--quiet", "run", str(path), "--out",
+                                       str(tmp_path / "out")])
+    assert result.exit_code == 1
+    assert "sources.wheels: dataset.gtsam is a file of constraints" in result.output
+    assert not (tmp_path / "out").exists()

@@ -32,8 +32,9 @@ LandmarkObservations) are linearised per particle at the predicted pose: with "f
 they condition the proposal (a Gaussian per particle, sampled once) and weigh by their
 predictive likelihood; with "fastslam1" the pose is drawn from the motion alone and they weigh
 at the sampled pose (so is the first keyframe's under either: drawn from the start prior, so a
-coarse start keeps all its hypotheses for the map to choose among: relocalisation). After sampling, each particle's landmark EKFs and offset filter update at
-its pose. Gravity is used only with the hull (its ship frame has z up). Loop closures, an
+coarse start keeps all its hypotheses for the map to choose among: relocalisation). After
+sampling, each particle's landmark EKFs and offset filter update at its pose. Gravity is used
+only with the hull (its ship frame has z up). Loop closures, an
 Odometry from an older keyframe and pose priors after the first weigh the particles through
 their ancestors' poses (loop closures with a Cauchy kernel); ``extend`` does the same for
 constraints that a stage finds later. A-priori map objects are landmarks from the start, so a

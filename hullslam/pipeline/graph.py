@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hullslam import HullSlamError
 from hullslam.backend import Backend, make_backend
 from hullslam.backend.base import BackendContext
 from hullslam.backend.gtsam_datasets import (
@@ -36,7 +37,7 @@ from hullslam.evaluation.estimates import write_landmarks_csv
 from hullslam.evaluation.metrics import write_metrics
 from hullslam.frontend.base import KeyframeEvent
 from hullslam.io.run import RunWriter
-from hullslam.pipeline.config import DatasetConfig, ExperimentConfig
+from hullslam.pipeline.config import SOURCE_NAMES, DatasetConfig, ExperimentConfig
 from hullslam.pipeline.loop import BackendRun, Progress, no_progress, run_backends
 from hullslam.pipeline.output import write_associations, write_diagnostics
 from hullslam.trajectory import Trajectory, write_tum
@@ -56,8 +57,13 @@ def run_graph(config: ExperimentConfig, out: Path | str, progress: Progress = no
               ) -> str:
     """``hullslam run`` for a ``dataset: {gtsam: ...}`` experiment (module docstring).
 
-    Returns a summary (one line per back-end).
+    Returns a summary (one line per back-end). Raises HullSlamError for a source switched on:
+    the file has no sensors for a front-end to read.
     """
+    on = [n for n in SOURCE_NAMES if getattr(config.sources, n)]
+    if on:
+        raise HullSlamError(f"sources.{on[0]}: dataset.gtsam is a file of constraints, with no "
+                            "sensor data for a front-end; leave the sources out")
     graph = load_graph(config.dataset)
     prior = next(c for c in graph.per_key[0] if isinstance(c, PosePrior))
     members = config.per_backend() or ((config.backend.name, config),)
