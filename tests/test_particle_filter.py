@@ -142,13 +142,12 @@ def test_maximum_likelihood_association_recovers_the_hidden_ids():
 def test_same_seed_same_bits_other_seed_other_draws():
     _, _, per_key = scene(3)
     a, b, c = (run(per_key, seed=s, particles=100) for s in (5, 5, 6))
-    for x, y in ((a, b),):
-        assert np.array_equal(x.estimate().wTb, y.estimate().wTb)
-        assert np.array_equal(x.best_estimate().wTb, y.best_estimate().wTb)
-        assert all(np.array_equal(x.estimate().landmarks[i], y.estimate().landmarks[i])
-                   for i in x.estimate().landmarks)
-        for name, series in x.diagnostics().per_keyframe.items():
-            assert np.array_equal(series, y.diagnostics().per_keyframe[name]), name
+    assert np.array_equal(a.estimate().wTb, b.estimate().wTb)
+    assert np.array_equal(a.best_estimate().wTb, b.best_estimate().wTb)
+    assert all(np.array_equal(a.estimate().landmarks[i], b.estimate().landmarks[i])
+               for i in a.estimate().landmarks)
+    for name, series in a.diagnostics().per_keyframe.items():
+        assert np.array_equal(series, b.diagnostics().per_keyframe[name]), name
     assert not np.array_equal(a.estimate().wTb, c.estimate().wTb)
 
 
