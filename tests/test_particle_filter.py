@@ -31,6 +31,7 @@ from hullslam.evaluation.estimates import (
 )
 from hullslam.geometry.se3 import inverse, planar
 from hullslam.hull.objects import HullObject
+from hullslam.pipeline import ExperimentConfig, check_experiment
 from hullslam.trajectory import read_tum
 
 RADIUS_M, STEP_RAD, N_KEYFRAMES = 8.0, 0.2, 40
@@ -311,3 +312,21 @@ def test_gravity_without_a_hull_is_switched_off_with_a_note(tmp_path, tiny_recor
     assert result.exit_code == 0, result.output
     notes = json.loads((out / "run.json").read_text())["notes"]
     assert any("gravity direction is off for particle_filter" in n for n in notes), notes
+
+
+def test_a_misspelt_robust_source_is_refused_at_start_up():
+    """robust_sources names front-ends; a name that is none would gate nothing, silently."""
+    good = ExperimentConfig.model_validate({
+        "dataset": {"recording": "rec"},
+        "backend": {"name": "particle_filter", "robust_sources": ["wheels", "sonar"]}})
+    check_experiment(good)
+    bad = good.model_copy(update={"backend": good.backend.model_copy(
+        update={"robust_sources": ["whels"]})})
+    with pytest.raises(HullSlamError, match=r"backend.robust_sources: 'whels' is not a source"):
+        check_experiment(bad)
+    several = ExperimentConfig.model_validate({
+        "dataset": {"recording": "rec"},
+        "backends": [{"name": "isam2"},
+                     {"name": "particle_filter", "robust_sources": ["whels"]}]})
+    with pytest.raises(HullSlamError, match=r"backends.1.robust_sources: 'whels'"):
+        check_experiment(several)

@@ -182,6 +182,11 @@ class BackendConfigBase(StrictModel):
     name: str
     keyframes: KeyframePolicy = KeyframePolicy()
 
+    def named_sources(self) -> dict[str, list[str]]:
+        """Fields that name sources (field -> the names), checked against the registered
+        front-ends at start-up: a misspelt name would otherwise match nothing, silently."""
+        return {}
+
 
 class Isam2Config(BackendConfigBase):
     """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
@@ -262,7 +267,8 @@ class ParticleFilterConfig(BackendConfigBase):
     robust_sources, odometry_gate_chi2_pct: an odometry of a robust source whose increment
     disagrees with the other sources' beyond this chi-square quantile (%) is left out of that
     keyframe's proposal (counted in the diagnostics), the filter's counterpart of iSAM2's robust
-    kernel on the wheels. data_association: "known" uses the observations' landmark ids;
+    kernel on the wheels (names of registered sources, checked at start-up). data_association:
+    "known" uses the observations' landmark ids;
     "maximum_likelihood" ignores them, each particle picks its most likely landmark (its own
     and the a-priori map's) or makes a new one when none lies within ``association_gate_chi2_pct``
     (%). new_landmarks: false matches only the a-priori map (relocalisation), an observation
@@ -293,3 +299,6 @@ class ParticleFilterConfig(BackendConfigBase):
     imu: FilterImuConfig = FilterImuConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
     wheel_scale: WheelScaleConfig = WheelScaleConfig()  # per particle, for the "wheels"
+
+    def named_sources(self) -> dict[str, list[str]]:
+        return {"robust_sources": list(self.robust_sources)}

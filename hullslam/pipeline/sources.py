@@ -43,6 +43,10 @@ def backend_sources(config: ExperimentConfig) -> tuple[set[str], frozenset[str]]
     """The switchable sources the configured back-end takes (their constraint types are all
     supported, and its ``source_use`` lists them) and the front-ends it needs itself."""
     cls = BACKENDS[config.backend.name]
+    for field, names in config.backend.named_sources().items():
+        if unknown := [n for n in names if n not in FRONTENDS]:
+            raise HullSlamError(f"backend.{field}: '{unknown[0]}' is not a source; the sources "
+                                f"are {', '.join(FRONTENDS)}")
     use = cls.source_use(config.backend)
     producing = sorted(n for n, f in FRONTENDS.items() if f.produces == {Odometry})
     for name in sorted((use.only or frozenset()) | use.own):
