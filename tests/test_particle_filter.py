@@ -22,7 +22,13 @@ from hullslam.backend import BackendContext, make_backend
 from hullslam.backend.particle_filter import fuse, systematic_resample
 from hullslam.cli import main
 from hullslam.config.backend import ParticleFilterConfig
-from hullslam.constraints import Keyframe, LandmarkObservation, Odometry, PosePrior
+from hullslam.constraints import (
+    Keyframe,
+    LandmarkObservation,
+    LandmarkPrior,
+    Odometry,
+    PosePrior,
+)
 from hullslam.evaluation.estimates import (
     association_scores,
     landmark_errors,
@@ -330,3 +336,28 @@ def test_a_misspelt_robust_source_is_refused_at_start_up():
                      {"name": "particle_filter", "robust_sources": ["whels"]}]})
     with pytest.raises(HullSlamError, match=r"backends.1.robust_sources: 'whels'"):
         check_experiment(several)
+
+
+def test_landmark_priors_are_map_landmarks():
+    """LandmarkPrior (the a-priori map as constraints: issue 13's object source) places map
+    landmarks like BackendContext.objects does: the lane start found with the sightings' ids;
+    a prior for a landmark the filter already has changes nothing."""
+    wTb, objects, per_key, _ = lane_scene(3.0, 0)
+    priors = [LandmarkPrior(o.id, np.array([o.s_m, o.g_m, 0.0]), np.diag([4e-4, 4e-4, 1.0]))
+              for o in objects]
+    pf = make_backend(ParticleFilterConfig(particles=500),
+                      BackendContext(rng=np.random.default_rng(0)))
+    for k, cs in enumerate(per_key):
+        pf.add(Keyframe(k, float(k)), (priors if k == 0 else []) + cs)
+    assert pf.warnings == []
+    est = pf.estimate()
+    assert set(est.landmarks) == {o.id for o in objects}
+    err = np.linalg.norm(est.wTb[:, :3, 3] - wTb[:, :3, 3], axis=1)
+    # Measured: 2.7 cm at the end, 4.6 cm at the start (the surviving lineage began at the
+    # truth, 7 m from the prior's mean); landmarks within 3.3 cm of their priors.
+    assert err[-1] < 0.05 and err[0] < 0.1
+    for o in objects:  # sighted or not, each stays at its prior within a few sigma
+        np.testing.assert_allclose(est.landmarks[o.id][:2], [o.s_m, o.g_m], atol=0.1)
+    before = {i: p.copy() for i, p in est.landmarks.items()}
+    pf.extend([LandmarkPrior(objects[0].id, np.array([0.0, 0.0, 0.0]), np.eye(3))])
+    assert all(np.array_equal(before[i], p) for i, p in pf.estimate().landmarks.items())

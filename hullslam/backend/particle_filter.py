@@ -37,8 +37,9 @@ sampling, each particle's landmark EKFs and offset filter update at its pose. Gr
 only with the hull (its ship frame has z up). Loop closures, an
 Odometry from an older keyframe and pose priors after the first weigh the particles through
 their ancestors' poses (loop closures with a Cauchy kernel); ``extend`` does the same for
-constraints that a stage finds later. A-priori map objects are landmarks from the start, so a
-map match is a landmark observation of a known landmark. Every constraint type is used
+constraints that a stage finds later. A-priori map objects (the context's, and those a
+LandmarkPrior gives) are landmarks from the start, so a map match is a landmark observation of
+a known landmark. Every constraint type is used
 (``supports`` lists them all); anything else is refused with HullSlamError.
 
 Resampling: systematic, when the effective sample size 1 / sum w^2 falls below
@@ -87,6 +88,7 @@ from hullslam.constraints import (
     ImuSegment,
     Keyframe,
     LandmarkObservation,
+    LandmarkPrior,
     LoopClosure,
     Odometry,
     PosePrior,
@@ -267,7 +269,7 @@ class ParticleFilter:
     name: ClassVar[str] = "particle_filter"
     supports: ClassVar[frozenset[type]] = frozenset({
         PosePrior, Odometry, DepthPrior, HullSurfacePrior, ImuSegment, LandmarkObservation,
-        LoopClosure})
+        LandmarkPrior, LoopClosure})
     Config: ClassVar[type] = ParticleFilterConfig
 
     def __init__(self, config: ParticleFilterConfig | None = None,
@@ -365,6 +367,9 @@ class ParticleFilter:
             else:
                 x_hat, Sigma = self._predict(self._states_at(motion.base), motion.T,
                                              motion.cov3)
+        for c in usable:
+            if isinstance(c, LandmarkPrior):
+                self._landmark_prior(k, c)
         # Measurements of keyframe k itself (usable ones all involve k): into the proposal
         # (fastslam2) or weights; relative ones the motion did not use: weights.
         absolute = (DepthPrior, LandmarkObservation, PosePrior)
@@ -394,6 +399,8 @@ class ParticleFilter:
             elif isinstance(c, LandmarkObservation | DepthPrior):
                 x = self._states_at(c.key)
                 logw += self._update_at(c.key, x, [c])
+            elif isinstance(c, LandmarkPrior):
+                self._landmark_prior(k, c)
             else:
                 self._warn(k, describe(c), "only relative constraints, pose priors, depth and "
                            "landmark observations can be added to existing keyframes; skipped")
@@ -536,7 +543,7 @@ class ParticleFilter:
             elif not problem and isinstance(c, Odometry | LoopClosure | ImuSegment) and \
                     c.key1 == c.key2:
                 problem = "relative constraint from a keyframe to itself"
-            elif not problem and adding and k not in keys:
+            elif not problem and adding and keys and k not in keys:
                 problem = f"does not involve the keyframe being added ({k})"
             if problem:
                 self._warn(k if k is not None else self._levels[-1].key, describe(c),
@@ -902,6 +909,26 @@ class ParticleFilter:
                 self._update_bias(c, R, t)
                 self._depth_seen = True
         return n_out
+
+    def _landmark_prior(self, k: int, c: LandmarkPrior) -> None:
+        """A map landmark at c's position (its chart point; the covariance through the
+        surface's axes) for every particle, unless the landmark is known already. With the
+        filter's own association it must come before the particles' own landmarks (their
+        slots follow the shared ones); later it is left out with a warning."""
+        if c.landmark_id in self._lm_index:
+            return
+        own = self.config.data_association != "known" and np.any(
+            self.lm_count > len(self.lm_ids))
+        if own:
+            self._warn(k, describe(c), "a map landmark after the filter's own landmarks; "
+                       "skipped (send LandmarkPriors with the first keyframe)")
+            return
+        chart = self._require_chart()
+        sg = np.array(chart.chart(np.asarray(c.w_p, dtype=float)), dtype=float)
+        E = chart.point_axes(sg)  # (3, 2) the surface's axes there
+        j = self._new_global(c.landmark_id)
+        self.lm_mu[:, j] = sg
+        self.lm_P[:, j] = E.T @ np.asarray(c.cov, dtype=float) @ E
 
     def _new_global(self, landmark_id: str) -> int:
         j = len(self.lm_ids)
