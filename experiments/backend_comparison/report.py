@@ -24,7 +24,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (experiments may plot; the library may not)
 
-LABELS = ("isam2", "pf_100", "pf_300", "pf_1000", "dead_reckoning")
+LABELS = ("isam2", "pf_100", "pf_300", "pf_500", "pf_1000", "dead_reckoning")
 COLUMNS = (("ate_rmse_m", "ATE RMSE m", 3), ("ebu_final_pct", "EBU final %", 2),
            ("heading_error_max_deg", "heading max deg", 2), ("nees_mean", "NEES (end)", 2),
            ("nees_filtered_mean", "NEES (filtered)", 2),
@@ -33,14 +33,22 @@ COLUMNS = (("ate_rmse_m", "ATE RMSE m", 3), ("ebu_final_pct", "EBU final %", 2),
 
 
 def cells(sweep: Path) -> dict[str, list[Path]]:
-    """Scenario name -> its cells' folders (done ones), in cells.csv order."""
+    """Scenario name (the grid's ``dataset.scenario``, else the base experiment's name) ->
+    its cells' folders (done ones), in cells.csv order."""
     out: dict[str, list[Path]] = {}
     with open(sweep / "cells.csv", newline="") as f:
         for row in csv.DictReader(f):
             if row["status"] == "done":
-                out.setdefault(Path(row["dataset.scenario"]).stem, []).append(
-                    sweep / "cells" / row["id"])
+                name = (Path(row["dataset.scenario"]).stem if "dataset.scenario" in row
+                        else json.loads((sweep / "sweep.json").read_text())["name"])
+                out.setdefault(name, []).append(sweep / "cells" / row["id"])
     return out
+
+
+def labels(folders: list[Path]) -> list[str]:
+    """The back-end runs of the cells, in LABELS order, then any others."""
+    present = sorted(p.name for p in (folders[0] / "runs").iterdir())
+    return [lb for lb in LABELS if lb in present] + [lb for lb in present if lb not in LABELS]
 
 
 def values(folders: list[Path], label: str, name: str) -> np.ndarray:
@@ -62,7 +70,7 @@ def main() -> None:
     print("| scenario | back-end | " + " | ".join(c[1] for c in COLUMNS) + " |")
     print("| --- " * (len(COLUMNS) + 2) + "|")
     for scenario, folders in by_scenario.items():
-        for label in LABELS:
+        for label in labels(folders):
             cells_ = []
             for name, _, digits in COLUMNS:
                 v = values(folders, label, name)
@@ -76,7 +84,8 @@ def main() -> None:
     if args.figure is None:
         return
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-    x = np.arange(len(LABELS))
+    names = labels(next(iter(by_scenario.values())))
+    x = np.arange(len(names))
     width = 0.8 / len(by_scenario)
     for i, (scenario, folders) in enumerate(by_scenario.items()):
         for ax, (name, title) in zip(axes, (("ate_rmse_m", "ATE RMSE (m)"),
@@ -85,13 +94,13 @@ def main() -> None:
                                             ("nees_filtered_mean",
                                              "NEES of the filtered cloud (3 = consistent)")),
                                      strict=True):
-            v = [values(folders, label, name) for label in LABELS]
+            v = [values(folders, label, name) for label in names]
             mean = [a.mean() if a.size else np.nan for a in v]
             std = [a.std(ddof=1) if a.size > 1 else 0.0 for a in v]
             ax.bar(x + i * width, mean, width, yerr=std, capsize=3,
                    label=f"{scenario} ({len(folders)} seeds)")
             ax.set_title(title, fontsize=9)
-            ax.set_xticks(x + 0.4 - width / 2, LABELS, rotation=20, fontsize=8)
+            ax.set_xticks(x + 0.4 - width / 2, names, rotation=20, fontsize=8)
     axes[0].set_yscale("log")
     axes[2].axhline(3.0, color="k", lw=0.8, ls="--")
     axes[0].legend(fontsize=7)

@@ -14,7 +14,7 @@ range with sigmas sqrt(v / 10) rad and sqrt(v) m ("the x-y covariance ... descri
 uncertainty at a range of 10 m"; 0.2 rad and 0.63 m for every line of this file). Each
 sighting becomes a LandmarkObservation (the sensor at the car's origin: bTs = identity) of
 landmark "l<j>"; the reference solution is GTSAM's batch Levenberg-Marquardt over the same
-factors in 2-D (``victoria_park_batch``).
+factors in 2-D (``planar_optimum``).
 
 City10000 lines read ``EDGE2 i 1 j 0 m x1 y1 th1 [x2 y2 th2]``: an edge from pose i to pose j
 with m hypotheses of the relative pose j in i (m, m, rad). GTSAM's ISAM2_City10000 example
