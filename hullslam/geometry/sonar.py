@@ -136,6 +136,43 @@ def plate_to_polar(geometry: SonarGeometry, x: np.ndarray, y: np.ndarray
             geometry.row_of_range(np.sqrt(x**2 + y**2 + h**2)))
 
 
+def polar_to_plate(geometry: SonarGeometry, range_m: np.ndarray, bearing_rad: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Flat-plate point (x forward, y left, m, from the sonar's foot) seen at a slant range and
+    bearing: the inverse of :func:`plate_to_polar`; NaN where the ray never meets the plate.
+
+    The ray (r, b) at elevation e (up +) reaches the plate ``height_m`` below the sonar when
+    -sin(t) cos(b) cos(e) + cos(t) sin(e) = -h / r (t the tilt), i.e.
+    e = atan2(sin t cos b, cos t) - asin(h / (r k)) with k = hypot(sin t cos b, cos t).
+    """
+    r = np.asarray(range_m, dtype=float)
+    b = np.asarray(bearing_rad, dtype=float)
+    h, t = geometry.height_m, np.deg2rad(geometry.tilt_deg)
+    k = np.hypot(np.sin(t) * np.cos(b), np.cos(t))
+    q = h / np.maximum(r * k, 1e-12)
+    with np.errstate(invalid="ignore"):
+        e = np.arctan2(np.sin(t) * np.cos(b), np.cos(t)) - np.arcsin(np.where(q <= 1.0, q, np.nan))
+    x_sonar, y_sonar, z_sonar = r * np.cos(e) * np.cos(b), r * np.cos(e) * np.sin(b), r * np.sin(e)
+    return x_sonar * np.cos(t) + z_sonar * np.sin(t), y_sonar
+
+
+def plate_jacobian(geometry: SonarGeometry, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """d(x, y) / d(range, bearing) of plate points (x forward, y left, m, from the sonar's
+    foot), shape (..., 2, 2): how a slant-range (m) and bearing (rad) error moves the point.
+
+    The inverse of the Jacobian of :func:`plate_to_polar`'s r = |(x, y, h)|,
+    b = atan2(y, x cos t + h sin t).
+    """
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    h, t = geometry.height_m, np.deg2rad(geometry.tilt_deg)
+    r = np.sqrt(x**2 + y**2 + h**2)
+    c = x * np.cos(t) + h * np.sin(t)
+    d2 = c**2 + y**2
+    polar_of_plate = np.stack([np.stack([x / r, y / r], axis=-1),
+                               np.stack([-y * np.cos(t) / d2, c / d2], axis=-1)], axis=-2)
+    return np.linalg.inv(polar_of_plate)
+
+
 def polar_to_cartesian(polar: np.ndarray, geometry: SonarGeometry, width_px: int = 512
                        ) -> tuple[np.ndarray, float]:
     """Resample a polar image (n_range_bins, n_beams) onto the Cartesian fan.

@@ -272,6 +272,25 @@ def read_poses(path: Path, frame: str) -> Trajectory:
                       frame)
 
 
+def read_visibility(path: Path | str) -> dict[int, tuple[str, ...]]:
+    """``truth/visibility.csv`` (index,t,object_ids; ids joined by ";") as frame index ->
+    the ids of the objects the simulator says are visible in that frame."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise HullSlamError(f"{path}: cannot read ({exc.strerror})") from None
+    if not lines or [h.strip() for h in lines[0].split(",")] != ["index", "t", "object_ids"]:
+        raise HullSlamError(f"{path}: expected the header index,t,object_ids")
+    out: dict[int, tuple[str, ...]] = {}
+    for row, line in enumerate(lines[1:], start=2):
+        parts = line.split(",")
+        if len(parts) != 3 or not parts[0].strip().isdigit():
+            raise HullSlamError(f"{path}: row {row}: expected index,t,object_ids")
+        out[int(parts[0])] = tuple(i for i in parts[2].strip().split(";") if i)
+    return out
+
+
 def write_poses(path: Path, trajectory: Trajectory) -> None:
     write_table(path, dict(zip(POSE_COLUMNS, [trajectory.t, *trajectory.position.T,
                                               *trajectory.quat.T], strict=True)))
