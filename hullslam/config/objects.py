@@ -1,0 +1,105 @@
+"""Config of the object detector in sonar frames (``hullslam.frontend.objects``).
+
+Sizes are on the hull plate (m) or in the polar image (range m, bearing deg), so the same
+config works at any image size. Ratios are of a local mean intensity to the background.
+"""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from hullslam.config.base import StrictModel
+
+
+class PositionSigma(StrictModel):
+    """1-sigma error of a detection's position in slant range (m) and bearing (deg)."""
+
+    range_m: float = Field(gt=0, le=10)
+    bearing_deg: float = Field(gt=0, le=90)
+
+
+class ObjectDetectorConfig(StrictModel):
+    """Dark regions (openings, acoustic shadows) and bright ridges, tested and classified.
+
+    Thresholds fitted on ``configs/scenarios/objects_train.yaml`` (seeds 1, 2) only;
+    experiments/object_detection reports them on other scenes.
+    """
+
+    # --- the background and the local mean ------------------------------------------------
+    # Block means of this size make the background's coarse grid; a rank filter over
+    # ``max_object_m`` of range and ``max_object_deg`` of bearing keeps dark objects up to
+    # that size out of it, so a thruster tunnel does not darken its own background.
+    block_range_m: float = Field(0.3, gt=0, le=5)
+    block_bearing_deg: float = Field(4.0, gt=0, le=45)
+    max_object_m: float = Field(2.4, gt=0, le=20)
+    max_object_deg: float = Field(36.0, gt=0, le=180)
+    # Blocks under this share of the frame's lit level (the 90th percentile of the blocks) are
+    # not searched unless lit plate encloses them (near range before the beam meets the
+    # hull, the bilge curving away, air beyond the waterline).
+    min_background: float = Field(0.2, gt=0, lt=1)
+    # Local mean over this window (object scale): speckle averaged, small openings kept.
+    window_range_m: float = Field(0.1, gt=0, le=2)
+    window_bearing_deg: float = Field(1.5, gt=0, le=20)
+
+    # --- dark regions ------------------------------------------------------------------------
+    # Hysteresis: a dark region holds a bin under ``dark_ratio`` and grows over the bins
+    # under ``grow_ratio`` connected to it.
+    dark_ratio: float = Field(0.35, gt=0, lt=1)
+    grow_ratio: float = Field(0.55, gt=0, lt=1)
+    min_area_m2: float = Field(0.02, gt=0, le=10)  # smaller dark regions are speckle
+    max_extent_m: float = Field(3.5, gt=0, le=50)  # longer ones are hull shape, not objects
+    # Shadow test: the band of range before a dark region's core searched for the
+    # protrusion's bright return (an anode's face), and how bright: the cross-beam mean ratio
+    # relative to the plate beside the band.
+    lead_m: float = Field(0.6, gt=0, le=5)
+    lead_ratio: float = Field(1.5, gt=1, le=50)
+    face_m: float = Field(0.04, gt=0, le=1)  # depth of a face's return along the beam
+    # Openings and shadows return nothing: their core (the darker half of the region) is
+    # under ``hole_ratio`` (``hole_ratio_large`` for a region of a grating's size); a
+    # grating's bars return, so its core is above it.
+    hole_ratio: float = Field(0.35, gt=0, lt=1)
+    hole_ratio_large: float = Field(0.25, gt=0, lt=1)
+
+    # --- bilge keel --------------------------------------------------------------------------
+    # Per beam, a ridge brighter than ``keel_ratio`` x the plate at its range (ROW_PERCENTILE
+    # of its block row) with darkness (under ``keel_dark_ratio`` x the lit level) in the
+    # ``keel_ridge_m`` before it and from it to the end of the range (at least
+    # ``keel_min_shadow_m``), over ``keel_min_deg`` of adjacent beams: a fin higher than the
+    # sonar on a hull curving away.
+    keel_ratio: float = Field(0.6, gt=0, le=50)
+    keel_dark_ratio: float = Field(0.15, gt=0, lt=1)
+    keel_ridge_m: float = Field(0.3, gt=0, le=5)
+    keel_min_deg: float = Field(5.0, gt=0, le=180)
+    keel_min_shadow_m: float = Field(1.0, gt=0, le=50)
+    line_sigma_along_m: float = Field(10.0, gt=0, le=1000)  # a line's position along it
+
+    # --- classification ---------------------------------------------------------------------
+    # A grating: its core (darker half) and its mean under these ratios, and this large.
+    grating_ratio: float = Field(0.4, gt=0, lt=1)
+    grating_mean_ratio: float = Field(0.5, gt=0, lt=1)
+    grating_min_area_m2: float = Field(0.45, gt=0, le=50)
+
+    # --- scores ------------------------------------------------------------------------------
+    # A dark region is reported when its score, (1 - mean ratio) x sqrt(bins / 2) (a
+    # CFAR-like statistic of the speckle), reaches this; experiments/object_detection sweeps
+    # it for the PR curves.
+    min_score: float = Field(3.0, ge=0, le=1e4)
+    # The keel's score is its ridge's contrast to the lit level x sqrt(beams).
+    keel_min_score: float = Field(6.0, ge=0, le=1e4)
+    keel_min_length_m: float = Field(0.5, ge=0, le=100)  # of the ridge seen, on the plate
+    # Dark regions farther than this (slant range) are not reported: the far fade leaves the
+    # speckle's dark patches as dark as small objects there.
+    max_range_m: float = Field(7.0, gt=0, le=100)
+
+    # --- position covariance -----------------------------------------------------------------
+    # Per type, propagated through the plate projection (geometry.sonar.plate_jacobian).
+    sigma_anode: PositionSigma = PositionSigma(range_m=0.159, bearing_deg=0.54)
+    sigma_hole: PositionSigma = PositionSigma(range_m=0.039, bearing_deg=0.48)
+    sigma_sea_chest_grating: PositionSigma = PositionSigma(range_m=0.031,
+                                                          bearing_deg=0.4)
+    # The keel is a line: across it this, along it ``line_sigma_along_m`` (uninformative).
+    keel_sigma_across_m: float = Field(0.091, gt=0, le=10)
+
+    def position_sigma(self, kind: str) -> PositionSigma:
+        """The position sigmas of a detection of type ``kind`` (not the keel)."""
+        return getattr(self, f"sigma_{kind}")
