@@ -259,8 +259,7 @@ class ObjectDetector:
         grow = ((ratio < cfg.grow_ratio) & searched).astype(np.uint8)
         grow = cv2.morphologyEx(grow, cv2.MORPH_CLOSE, self.close_kernel) & searched.astype(
             np.uint8)
-        n, labels = cv2.connectedComponents(grow, connectivity=8)
-        bins = np.bincount(labels.ravel(), minlength=n)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(grow, connectivity=8)
         seeded = np.zeros(n, bool)
         seeded[labels[seeds & (grow > 0)]] = True
         seeded[0] = False
@@ -268,14 +267,14 @@ class ObjectDetector:
         # reach min_score are not looked at.
         fewest = max(self.min_bins, int(np.ceil(2.0 * cfg.min_score**2)))
         nr, nb = ratio.shape
-        boxes = ndimage.find_objects(labels)
         out = []
-        for i in np.flatnonzero(seeded & (bins >= fewest)):
-            ys, xs = boxes[i - 1]
+        for i in np.flatnonzero(seeded & (stats[:, cv2.CC_STAT_AREA] >= fewest)):
+            x0, y0, w, h = (int(v) for v in stats[i, :4])
+            ys, xs = slice(y0, y0 + h), slice(x0, x0 + w)
             # A region touching the unsearched bins (or the fan's sides) may be cut off: the
             # edge of the near-range dark, of the bilge curving away, of an object half seen.
-            if xs.start == 0 or xs.stop == nb or not searched[
-                    max(ys.start - 1, 0):ys.stop + 1, xs.start - 1:xs.stop + 1].all():
+            if x0 == 0 or x0 + w == nb or not searched[
+                    max(y0 - 1, 0):y0 + h + 1, x0 - 1:x0 + w + 1].all():
                 continue
             rr, cc = np.nonzero(labels[ys, xs] == i)
             rr, cc = rr + ys.start, cc + xs.start
