@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import re
-import resource
-import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -20,17 +18,10 @@ import numpy as np
 
 from hullslam import HullSlamError
 from hullslam.trajectory import Trajectory
+from hullslam.types import Metric
 
 ALIGNMENTS = ("se2", "se3")  # the optional rigid alignments of trajectory_errors
 STAMP_TOLERANCE_S = 1e-6
-
-
-@dataclass(frozen=True)
-class Metric:
-    """One number with its unit, as written to metrics.json."""
-
-    value: float | int | None
-    unit: str
 
 
 def path_length(position: np.ndarray) -> np.ndarray:
@@ -229,13 +220,6 @@ def timing_summary(time_ms: np.ndarray, prefix: str) -> dict[str, Metric]:
     return {f"{prefix}_median": Metric(float(np.median(t)), "ms"),
             f"{prefix}_p95": Metric(float(np.percentile(t, 95)), "ms"),
             f"{prefix}_max": Metric(float(np.max(t)), "ms")}
-
-
-def peak_memory_mb() -> float:
-    """Peak resident memory of this process so far (ru_maxrss), MB (10^6 bytes)."""
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    # Linux reports KiB, macOS bytes.
-    return float(rss if sys.platform == "darwin" else rss * 1024) / 1e6
 
 
 _DESCRIPTIONS = {
