@@ -24,6 +24,7 @@ import gtsam
 import numpy as np
 
 from hullslam import HullSlamError
+from hullslam.geometry.se3 import skew
 from hullslam.hull.surface import Hull
 
 E_Z = np.array([0.0, 0.0, 1.0])
@@ -36,11 +37,6 @@ E_Z = np.array([0.0, 0.0, 1.0])
 # Continued by 5 mm, a region differs from the hull by under 1e-5 m in height and 2.5e-3 rad
 # in normal (5 mm / the 2 m bilge radius), far inside the prior's sigmas.
 EDGE_TOL_M = 0.005
-
-
-def skew(a: np.ndarray) -> np.ndarray:
-    """[a]x, the cross-product matrix of a (3,)."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:

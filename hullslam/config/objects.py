@@ -6,6 +6,8 @@ config works at any image size. Ratios are of a local mean intensity to the back
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from hullslam.config.base import StrictModel
@@ -103,3 +105,73 @@ class ObjectDetectorConfig(StrictModel):
     def position_sigma(self, kind: str) -> PositionSigma:
         """The position sigmas of a detection of type ``kind`` (not the keel)."""
         return getattr(self, f"sigma_{kind}")
+
+
+class ObjectAssociationConfig(StrictModel):
+    """Detections to map objects (the a-priori map and the objects mapped so far).
+
+    Gate: the squared Mahalanobis distance of a detection to a map object's predicted body
+    position, under the detection's covariance, the back-end's marginal covariance of the
+    pose (relative to the keyframe that mapped the object) and the map object's own, below the
+    chi-square quantile ``gate_probability`` (2 dof). Joint test: the pairwise consistency
+    of two associations (the vector between the detections against the one between the
+    objects) at ``pairwise_probability``; the largest consistent set is taken, and a
+    detection that another equally large set assigns elsewhere is left out (aliasing).
+    """
+
+    gate_probability: float = Field(0.99, gt=0, lt=1)
+    pairwise_probability: float = Field(0.99, gt=0, lt=1)
+    # 1-sigma position error of the a-priori map (objects.yaml, a general-arrangement
+    # drawing), m, on the hull plate.
+    map_sigma_m: float = Field(0.05, gt=0, le=10)
+    # Floor of the relative pose uncertainty (the difference of two marginals can vanish
+    # after a loop closure): rotation deg, translation m, 1 sigma.
+    floor_sigma_deg: float = Field(0.5, gt=0, le=45)
+    floor_sigma_m: float = Field(0.03, gt=0, le=10)
+    # A detection none of the map objects gates becomes a new map object (an id
+    # "obj_NNNNN") after ``confirm_sightings`` sightings, when it scores ``map_min_score``.
+    map_min_score: float = Field(4.0, ge=0, le=1e4)
+    confirm_sightings: int = Field(2, ge=1, le=100)
+    # A tentative object not seen again within this time is dropped (clutter), s.
+    tentative_timeout_s: float = Field(5.0, gt=0, le=3600)
+    # Candidate search: objects within this of the detection's world point plus its gate
+    # radius are looked up in the spatial index (the map moves between index rebuilds), m.
+    index_slack_m: float = Field(1.0, ge=0, le=100)
+
+
+class LoopClosureConfig(StrictModel):
+    """Image-to-map loop closures: a map object seen again after ``min_gap_s`` (a revisit)
+    gives a candidate pair (the keyframe that mapped it, this keyframe), verified by
+    registering the two sonar frames (``register_sonar``) and kept when the registration is
+    sure (``min_psr``), agrees with the estimate's relative pose (Mahalanobis at
+    ``consistency_probability``, 3 dof) and carries the matched objects onto their
+    detections (``object_probability``, 2 dof each)."""
+
+    min_gap_s: float = Field(60.0, gt=0, le=1e6)
+    min_psr: float = Field(12.0, ge=0, le=1e4)
+    consistency_probability: float = Field(0.999, gt=0, lt=1)
+    object_probability: float = Field(0.99, gt=0, lt=1)
+    # At most this many reference keyframes registered per keyframe, and after an accepted
+    # closure none for ``hold_s`` (the revisit goes on; one closure per pass is enough).
+    max_registrations: int = Field(2, ge=1, le=20)
+    hold_s: float = Field(5.0, ge=0, le=3600)
+    preset: Literal["thesis", "default"] = "default"
+    width_px: int = Field(512, ge=64, le=4096)
+    # Relative-pose covariance of an accepted closure: the registration's, scaled by this
+    # (its peak covariance is calibrated for consecutive frames, not for a revisit).
+    covariance_scale: float = Field(4.0, gt=0, le=1e6)
+
+
+class ObjectsConfig(StrictModel):
+    """The ``objects`` and ``loop_closure`` sources (``frontend.objects``): the detector in
+    the keyframes' sonar frames, the association to the map, the loop-closure verification,
+    and (robustness studies only) ``wrong_candidate_share``: that share of the gated
+    candidates is replaced by a wrong map object of the same type (drawn with ``seed``)
+    before the joint test, as a detector confusing two objects would."""
+
+    enabled: bool = True
+    detector: ObjectDetectorConfig = ObjectDetectorConfig()
+    association: ObjectAssociationConfig = ObjectAssociationConfig()
+    loop_closure: LoopClosureConfig = LoopClosureConfig()
+    wrong_candidate_share: float = Field(0.0, ge=0, le=1)
+    seed: int = Field(0, ge=0)

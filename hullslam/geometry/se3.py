@@ -59,3 +59,19 @@ def from_quat(position: np.ndarray, quat_xyzw_: np.ndarray) -> np.ndarray:
 def yaw_of(T: np.ndarray) -> np.ndarray:
     """Rotation about z of each pose (the heading in a plate frame), rad."""
     return np.arctan2(T[..., 1, 0], T[..., 0, 0])
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """[a]x, the cross-product matrix (3, 3) of a (3,)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """Adjoint (6, 6) of a pose in GTSAM's Pose3 tangent order (rotation first): a tangent
+    vector xi at the identity in frame b maps to Ad(aTb) xi in frame a, so a covariance of
+    pose b's right perturbation (rotation, translation in b) is Ad P Ad^T in frame a."""
+    R, t = T[:3, :3], T[:3, 3]
+    out = np.zeros((6, 6))
+    out[:3, :3] = out[3:, 3:] = R
+    out[3:, :3] = skew(t) @ R
+    return out
