@@ -196,7 +196,7 @@ def waterline_bins(streams: SensorStreams, geometry: SonarGeometry, sensors: Sen
         (n_range_bins, n_beams) bool, True where the bin can be used; None when the mask is
         off, there is no depth or IMU series, or no bin is masked.
     """
-    on = cfg.preset == "default" if cfg.waterline_mask is None else cfg.waterline_mask
+    on = cfg.registration.name == "default" if cfg.waterline_mask is None else cfg.waterline_mask
     if not on or streams.depth is None or streams.imu is None:
         return None
     t0 = t1 - _ATTITUDE_WINDOW_S
@@ -253,7 +253,7 @@ class SonarOdometry:
         self._mount = (geometry.mount_x_m, geometry.mount_y_m)
         self._sigma_rp = np.deg2rad(cfg.sigma_roll_pitch_deg)
         self.psr_min = psr_threshold(cfg)
-        self._scale_x = forward_scale(geometry, cfg.preset)
+        self._scale_x = forward_scale(geometry, cfg.registration)
         self._start = start_plate
         self._velocity = np.zeros(3)  # last accepted (dx, dy, dyaw) per second
         self._rows: list[dict] = []
@@ -275,7 +275,7 @@ class SonarOdometry:
         dt = t2 - t1
         mask = waterline_bins(streams, self.geometry, self.sensors, cfg, t1, t2)
         too_little_hull = mask is not None and mask.mean() < _MIN_HULL_SHARE
-        reg = register_sonar(frame1.image, frame2.image, self.geometry, cfg.preset,
+        reg = register_sonar(frame1.image, frame2.image, self.geometry, cfg.registration,
                              width_px=cfg.width_px, mask=None if too_little_hull else mask,
                              centre=cfg.rotation_centre)
         gyro = _gyro_yaw(streams.imu, t1, t2)
