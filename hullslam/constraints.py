@@ -91,6 +91,17 @@ class LandmarkObservation:
 
 
 @dataclass(frozen=True)
+class LandmarkPrior:
+    """Known position of landmark ``landmark_id`` (an object of the a-priori map, objects.yaml):
+    w_p (3,) m in the world frame, cov (3, 3) m^2. Sent once, with or before the landmark's
+    first LandmarkObservation."""
+
+    landmark_id: str
+    w_p: np.ndarray
+    cov: np.ndarray
+
+
+@dataclass(frozen=True)
 class LoopClosure:
     """A relative pose between a revisited keyframe pair, to be used with a robust kernel."""
 
@@ -103,7 +114,7 @@ class LoopClosure:
 
 Constraint = (
     PosePrior | Odometry | DepthPrior | HullSurfacePrior | ImuSegment | LandmarkObservation
-    | LoopClosure
+    | LandmarkPrior | LoopClosure
 )
 
 

@@ -13,6 +13,7 @@ from hullslam.constraints import (
     HullSurfacePrior,
     Keyframe,
     LandmarkObservation,
+    LandmarkPrior,
     LoopClosure,
     Odometry,
     PosePrior,
@@ -196,6 +197,38 @@ def test_landmarks_and_loop_closures():
     run(open_, t, lambda k: [PosePrior(0, wTb[0], TIGHT)] if k == 0 else [sonar[k - 1]])
     assert np.trace(good.marginal_covariance(last)) < 0.5 * np.trace(
         open_.marginal_covariance(last))
+
+
+def test_a_landmark_prior_from_the_map_pulls_a_drifted_pose_back():
+    """A sonar chain biased 1 cm sideways per keyframe; an a-priori object (its map point
+    with 1 cm sigma) seen at the last keyframe from the true pose: added with extend, the
+    prior and the exact bearing-range bring the last pose's sideways error down."""
+    cfg, mission, t, wTb = mission_keyframes("configs/scenarios/quickstart.yaml",
+                                             ["mission.length_m=2"], every=10)
+    bTs = gtsam.Pose3(gtsam.Rot3.Ry(np.deg2rad(10.0)), np.array([1.141, 0.0, 0.306])).matrix()
+    last = len(t) - 1
+    w_l = (wTb[last] @ np.array([4.0, 0.8, 0.0, 1.0]))[:3]  # on the plate, 4 m ahead
+    cov = np.diag([1e-6] * 3 + [1e-4] * 3)
+    bias = gtsam.Pose3(gtsam.Rot3(), np.array([0.0, 0.01, 0.0])).matrix()
+    sonar = [Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k] @ bias, cov, "sonar")
+             for k in range(1, len(t))]
+    be = make_backend(Isam2Config(), BackendContext(hull=mission.hull, bTs=bTs))
+    run(be, t, lambda k: ([PosePrior(0, wTb[0], TIGHT)] if k == 0 else [sonar[k - 1]])
+        + [HullSurfacePrior(k, 0.005, 0.01)])
+    before = inverse(wTb[last]) @ be.estimate().wTb[last]
+    p_s = (inverse(wTb[last] @ bTs) @ np.append(w_l, 1.0))[:3]
+    be.extend([LandmarkPrior("grating_1", w_l, np.eye(3) * 0.01 ** 2),
+               LandmarkObservation(last, "grating_1", float(np.arctan2(p_s[1], p_s[0])),
+                                   float(np.linalg.norm(p_s)),
+                                   np.diag([np.deg2rad(0.2) ** 2, 0.005 ** 2]))])
+    est = be.estimate()
+    after = inverse(wTb[last]) @ est.wTb[last]
+    assert abs(before[1, 3]) > 0.1
+    # One point fixes two of the three planar errors; the chain's yaw (rotation about the
+    # object) keeps a few cm of the sideways one.
+    assert abs(after[1, 3]) < 0.4 * abs(before[1, 3])
+    np.testing.assert_allclose(est.landmarks["grating_1"], w_l, atol=0.02)
+    assert be.warnings == []
 
 
 def test_g2o_export_and_a_keyframe_without_pose_constraints(tmp_path):

@@ -25,6 +25,7 @@ Constraint -> factor:
   ImuSegment         BetweenFactorPose3 with rotation-only information + AttitudeFactorPose3;
                      with the bias state the rotation is a CustomFactor on X(k-1), X(k), G
   LandmarkObservation CustomFactor bearing-range of the sonar (bTs), robust
+  LandmarkPrior      PriorFactorPoint3 on the landmark (made at that point if new)
 A keyframe whose constraints cannot place it (all invalid or none relative) is kept with a weak
 prior at its predicted pose; a failing update is rolled back and that keyframe is kept the same
 way. Both are recorded in ``warnings`` with the keyframe and the factor; the run goes on.
@@ -62,6 +63,7 @@ from hullslam.constraints import (
     ImuSegment,
     Keyframe,
     LandmarkObservation,
+    LandmarkPrior,
     LoopClosure,
     Odometry,
     PosePrior,
@@ -154,7 +156,7 @@ class Isam2Backend:
     name: ClassVar[str] = "isam2"
     supports: ClassVar[frozenset[type]] = frozenset({
         PosePrior, Odometry, DepthPrior, HullSurfacePrior, ImuSegment, LandmarkObservation,
-        LoopClosure})
+        LandmarkPrior, LoopClosure})
     Config: ClassVar[type] = Isam2Config
 
     def __init__(self, config: Isam2Config | None = None,
@@ -282,9 +284,17 @@ class Isam2Backend:
                 new.add(self._between(c, None, new, values))
             elif isinstance(c, LandmarkObservation):
                 self._add_landmark(new, values, c, self._pose_of(c.key))
+            elif isinstance(c, LandmarkPrior):
+                j = self._landmarks.get(c.landmark_id)
+                if j is None:
+                    j = self._landmarks[c.landmark_id] = len(self._landmarks)
+                    values.insert(L(j), np.asarray(c.w_p, dtype=float))
+                new.add(gtsam.PriorFactorPoint3(L(j), np.asarray(c.w_p, dtype=float),
+                                                gaussian(c.cov)))
             else:
-                self._warn(k, describe(c), "only relative constraints and landmark "
-                           "observations can be added to existing keyframes; skipped")
+                self._warn(k, describe(c), "only relative constraints, landmark "
+                           "observations and landmark priors can be added to existing "
+                           "keyframes; skipped")
         if new.size():
             self._commit(k, new, values, None, [describe(c) for c in constraints])
 

@@ -6,11 +6,10 @@ config works at any image size. Ratios are of a local mean intensity to the back
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field
 
 from hullslam.config.base import StrictModel
+from hullslam.config.registration import DefaultPreset, PresetSection
 
 
 class PositionSigma(StrictModel):
@@ -142,32 +141,45 @@ class ObjectAssociationConfig(StrictModel):
 class LoopClosureConfig(StrictModel):
     """Image-to-map loop closures: a map object seen again after ``min_gap_s`` (a revisit)
     gives a candidate pair (the keyframe that mapped it, this keyframe), verified by
-    registering the two sonar frames (``register_sonar``) and kept when the registration is
-    sure (``min_psr``), agrees with the estimate's relative pose (Mahalanobis at
-    ``consistency_probability``, 3 dof) and carries the matched objects onto their
-    detections (``object_probability``, 2 dof each)."""
+    registering the reference frame against this one resampled to the reference's view under
+    the matched objects' relative pose (``frontend.objects.stage``), and kept when the
+    registration is sure (``min_psr``), agrees with the estimate's relative pose
+    (Mahalanobis at ``consistency_probability``, 3 dof) and carries the matched objects onto
+    their detections (``object_probability``, 2 dof each)."""
 
     min_gap_s: float = Field(60.0, gt=0, le=1e6)
-    min_psr: float = Field(12.0, ge=0, le=1e4)
+    # The registration of the resampled view (PSR at width_px 512): true revisits give 28-31
+    # on tests/test_loop_closure.py's rendered scene, a look-alike place 0.4 m across 12.
+    min_psr: float = Field(20.0, ge=0, le=1e4)
     consistency_probability: float = Field(0.999, gt=0, lt=1)
     object_probability: float = Field(0.99, gt=0, lt=1)
     # At most this many reference keyframes registered per keyframe, and after an accepted
     # closure none for ``hold_s`` (the revisit goes on; one closure per pass is enough).
     max_registrations: int = Field(2, ge=1, le=20)
     hold_s: float = Field(5.0, ge=0, le=3600)
-    preset: Literal["thesis", "default"] = "default"
-    width_px: int = Field(512, ge=64, le=4096)
+    # The registration of the two frames: a preset's short name or its section, as
+    # ``frontend.sonar_odometry.registration`` takes it; the Cartesian fan's width, px.
+    registration: PresetSection = DefaultPreset()
+    width_px: int = Field(512, ge=128, le=4096)
+    # Rotations about the matched objects' centre tried before the last registration: up to
+    # search_deg either way in steps of search_step_deg (the objects' positions leave the
+    # rotation less sure than the translation).
+    search_deg: float = Field(4.0, ge=0, le=45)
+    search_step_deg: float = Field(2.0, gt=0, le=45)
     # Relative-pose covariance of an accepted closure: the registration's, scaled by this
-    # (its peak covariance is calibrated for consecutive frames, not for a revisit).
+    # (its peak covariance is calibrated for consecutive frames, not for a revisit), plus a
+    # floor (1 sigma, x and y m, yaw deg) for what the rotation search leaves.
     covariance_scale: float = Field(4.0, gt=0, le=1e6)
+    floor_sigma_m: float = Field(0.05, gt=0, le=10)
+    floor_sigma_deg: float = Field(0.5, gt=0, le=45)
 
 
 class ObjectsConfig(StrictModel):
     """The ``objects`` and ``loop_closure`` sources (``frontend.objects``): the detector in
     the keyframes' sonar frames, the association to the map, the loop-closure verification,
-    and (robustness studies only) ``wrong_candidate_share``: that share of the gated
-    candidates is replaced by a wrong map object of the same type (drawn with ``seed``)
-    before the joint test, as a detector confusing two objects would."""
+    and (robustness studies only) ``wrong_candidate_share``: for that share of the
+    detections a wrong map object of the same type (drawn with ``seed``) joins the gated
+    candidates before the joint test, as a detector confusing two objects would."""
 
     enabled: bool = True
     detector: ObjectDetectorConfig = ObjectDetectorConfig()
@@ -175,3 +187,8 @@ class ObjectsConfig(StrictModel):
     loop_closure: LoopClosureConfig = LoopClosureConfig()
     wrong_candidate_share: float = Field(0.0, ge=0, le=1)
     seed: int = Field(0, ge=0)
+    # Truth labels (loop_candidates.csv ``truth_same``, with the recording's ground truth):
+    # a detection is on an a-priori object when its true chart point lies this close to the
+    # object's rectangle, and two sightings are of the same thing when their true plate
+    # points lie this close, m.
+    truth_radius_m: float = Field(0.5, gt=0, le=10)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hullslam import HullSlamError
+from hullslam.geometry.se3 import rigid_alignment
 from hullslam.trajectory import Trajectory
 from hullslam.types import Metric
 
@@ -53,22 +54,6 @@ def ate(est: np.ndarray, gt: np.ndarray) -> tuple[float, float]:
     """Absolute trajectory error without alignment: (RMSE, max) of position differences, m."""
     err = np.linalg.norm(est - gt, axis=1)
     return float(np.sqrt(np.mean(err**2))), float(np.max(err))
-
-
-def rigid_alignment(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares rigid motion (R, t) with gt ~ R @ est + t, no scale (Umeyama 1991).
-
-    est, gt: corresponding points (N, D), D = 2 or 3. Returns R (D, D), a proper rotation,
-    and t (D,). With collinear points the rotation about the line is arbitrary, which moves no
-    point and so changes no error.
-    """
-    mu_e, mu_g = est.mean(axis=0), gt.mean(axis=0)
-    cov = (gt - mu_g).T @ (est - mu_e) / len(est)
-    U, _, Vt = np.linalg.svd(cov)
-    S = np.eye(est.shape[1])
-    S[-1, -1] = np.sign(np.linalg.det(U) * np.linalg.det(Vt)) or 1.0
-    R = U @ S @ Vt
-    return R, mu_g - R @ mu_e
 
 
 def aligned_ate(est: np.ndarray, gt: np.ndarray) -> tuple[float, float]:

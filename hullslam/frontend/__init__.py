@@ -7,6 +7,7 @@ of the group ``hullslam.frontends`` (see ``hullslam.plugins``).
 
 from hullslam.frontend.base import Frontend, FrontendContext, FrontendSummary, Table
 from hullslam.frontend.imu import ImuFrontend
+from hullslam.frontend.objects.stage import LoopClosureFrontend, ObjectsFrontend
 from hullslam.frontend.priors import DepthFrontend, HullSurfaceFrontend
 from hullslam.frontend.sonar_odometry import SonarFrontend
 from hullslam.frontend.wheel_odometry import DeadReckoningFrontend, WheelsFrontend
@@ -16,6 +17,6 @@ from hullslam.plugins import Registry
 # keyframe's constraints (after the start prior): built-ins, then plug-ins.
 FRONTENDS: Registry[Frontend] = Registry(
     (SonarFrontend, WheelsFrontend, DeadReckoningFrontend, ImuFrontend, DepthFrontend,
-     HullSurfaceFrontend), "hullslam.frontends")
+     HullSurfaceFrontend, ObjectsFrontend, LoopClosureFrontend), "hullslam.frontends")
 
 __all__ = ["FRONTENDS", "Frontend", "FrontendContext", "FrontendSummary", "Table"]

@@ -27,7 +27,9 @@ from hullslam.constraints import Constraint, Keyframe
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
+from hullslam.io.recording import HullFile
 from hullslam.measurements import Measurement, SonarFrame
+from hullslam.trajectory import Trajectory
 from hullslam.types import Metric
 
 
@@ -51,6 +53,9 @@ class FrontendContext:
     start_plate: the known start pose in the plate frame (4, 4) (the first ground-truth pose,
     else the origin). kinds: the sensor kinds the mission has ("sonar", "wheels", "imu",
     "depth"). sources: the experiment's ``sources`` section (the priors' sigmas).
+    groundtruth, hull_file: the recording's ground truth (plate frame) and hull placement,
+    for truth labels in a front-end's tables only (loop_candidates.csv ``truth_same``),
+    never for its estimates.
     """
 
     geometry: SonarGeometry
@@ -62,6 +67,8 @@ class FrontendContext:
     start_plate: np.ndarray = field(default_factory=lambda: np.eye(4))
     kinds: frozenset[str] = frozenset()
     sources: Any = None
+    groundtruth: Trajectory | None = None
+    hull_file: HullFile | None = None
 
 
 @dataclass(frozen=True)
@@ -108,6 +115,8 @@ class Frontend(Protocol):
     and its section under ``frontend:`` (None: it has none). switch: whether it appears among
     the ``sources:`` switches (False for a front-end a back-end asks for itself).
     per_backend: one instance per back-end, with ``after`` (see the module docstring).
+    opt_in (optional, default False): a source left out of ``sources:`` stays off (the
+    object and loop-closure stages: they change what a run estimates).
     """
 
     name: ClassVar[str]

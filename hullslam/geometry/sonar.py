@@ -156,6 +156,30 @@ def polar_to_plate(geometry: SonarGeometry, range_m: np.ndarray, bearing_rad: np
     return x_sonar * np.cos(t) + z_sonar * np.sin(t), y_sonar
 
 
+def view_from(polar: np.ndarray, geometry: SonarGeometry, kTr: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """A polar frame taken at body pose k resampled to how the flat plate it shows would look
+    from body pose r: kTr (4, 4) is pose r in body frame k (planar, on the plate).
+
+    Each bin of the new image is a plate point of the view from r (``polar_to_plate``), moved
+    into body k and looked up in ``polar`` (``plate_to_polar``, bilinear). Returns the image
+    (float32, the polar shape) and the bins (bool) that frame k saw.
+    """
+    rows, cols = geometry.shape
+    r = geometry.range_min_m + np.arange(rows) * geometry.range_resolution_m
+    x, y = polar_to_plate(geometry, r[:, None], geometry.bearings_rad[None, :])
+    mx, my = geometry.mount_x_m, geometry.mount_y_m
+    xk = kTr[0, 0] * (x + mx) + kTr[0, 1] * (y + my) + kTr[0, 3] - mx
+    yk = kTr[1, 0] * (x + mx) + kTr[1, 1] * (y + my) + kTr[1, 3] - my
+    col, row = plate_to_polar(geometry, xk, yk)
+    valid = np.isfinite(col) & np.isfinite(row) & (row >= 0) & (row <= rows - 1)
+    map_col = np.where(valid, col, -1.0).astype(np.float32)
+    map_row = np.where(valid, row, -1.0).astype(np.float32)
+    out = cv2.remap(polar.astype(np.float32), map_col, map_row, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    return out, valid
+
+
 def plate_jacobian(geometry: SonarGeometry, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """d(x, y) / d(range, bearing) of plate points (x forward, y left, m, from the sonar's
     foot), shape (..., 2, 2): how a slant-range (m) and bearing (rad) error moves the point.

@@ -71,7 +71,8 @@ class Dataset:
         return FrontendContext(rec.geometry, hull=self.hull, objects=tuple(rec.objects or ()),
                                robot=self.robot, sensors=self.sensors,
                                depth_lever_b=self.depth_lever_b, start_plate=start_pose(rec),
-                               kinds=self.kinds, sources=sources)
+                               kinds=self.kinds, sources=sources,
+                               groundtruth=rec.groundtruth, hull_file=rec.hull)
 
     def backend_context(self, rng: np.random.Generator) -> BackendContext:
         g = self.recording.geometry

@@ -71,6 +71,8 @@ def requested_sources(config: ExperimentConfig) -> tuple[dict[str, bool | None],
                 f"{', '.join(sorted(uses)) or 'only its own odometry'}); set it false or leave "
                 f"it out, or choose another back-end")
         out[name] = False if name not in uses else switch
+        if switch is None and getattr(FRONTENDS[name], "opt_in", False):
+            out[name] = False
         if not _enabled(config, name):
             if out[name]:
                 raise HullSlamError(f"sources.{name}: true contradicts frontend."
