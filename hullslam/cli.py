@@ -255,6 +255,28 @@ def compare(runs: tuple[Path, ...], out: Path) -> None:
         click.echo(f"note: {note}", err=True)
 
 
+@main.command()
+@click.argument("runs", nargs=-1, required=True,
+                type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder to write (must not exist or be empty).")
+def pr(runs: tuple[Path, ...], out: Path) -> None:
+    """Loop-closure precision and recall of RUN folders.
+
+    Reads each RUN's loop_candidates.csv (or every one below a folder: an experiment of
+    several back-ends, a sweep); writes pr.csv (threshold, precision, recall), summary.csv,
+    the PR curves with the required precision 0.98 and recall 0.90, the time per loop-closure
+    event, the accepted closures on the hull chart and report.html.
+    """
+    from hullslam.text import count
+    from hullslam.viz.pr import pr_to_folder
+
+    result = pr_to_folder(runs, out)
+    closures = sum(len(r.closures) for r in result)
+    click.echo(f"wrote {out}: {count(len(result), 'run')}, "
+               f"{count(closures, 'accepted loop closure')}")
+
+
 @main.group(cls=_Group)
 def config() -> None:
     """Inspect configs."""

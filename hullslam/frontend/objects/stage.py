@@ -63,7 +63,8 @@ from hullslam.measurements import Measurement
 from hullslam.types import Metric
 
 CANDIDATE_HEADER = ("t", "kind", "key", "ref_key", "object_id", "type", "detector_score",
-                    "gate_d2", "verifier_score", "accepted", "truth_same", "truth_error_m")
+                    "gate_d2", "verifier_score", "accepted", "truth_same", "truth_error_m",
+                    "time_ms")
 # (roll, pitch, z) sigmas of a planar loop closure: rad, rad, m (the hull prior holds them).
 OUT_OF_PLANE_SIGMA = (np.deg2rad(2.0), np.deg2rad(2.0), 0.05)
 PLANAR = [3, 4, 2]  # x, y, yaw in the Pose3 tangent order
@@ -71,10 +72,22 @@ PLANAR = [3, 4, 2]  # x, y, yaw in the Pose3 tangent order
 
 @dataclass(frozen=True)
 class Candidate:
-    """One row of loop_candidates.csv (see CANDIDATE_HEADER; NaN / -1 where not defined)."""
+    """One row of loop_candidates.csv.
+
+    kind "object": detection and map object (object_id; ref_key its reference keyframe, -1
+    for an a-priori object not yet seen), detector_score the detection's, gate_d2 its squared
+    Mahalanobis distance, verifier_score the joint test's support (the largest consistent set
+    holding it), accepted by the joint test; time_ms the keyframe's detection and
+    association. kind "keyframe": a revisit ref_key -> key through the matched objects
+    (object_id, ";"-joined), detector_score the weakest of their detections, gate_d2 the
+    squared Mahalanobis distance of the verified relative pose to the estimate's,
+    verifier_score the registration's PSR, accepted as a LoopClosure; truth_error_m the
+    verified relative pose's translation error against the ground truth; time_ms its
+    verification. truth_same: 1 same object or place, 0 not, None without ground truth.
+    """
 
     t_s: float
-    kind: str  # "object": a detection with a map object; "keyframe": a revisited pair
+    kind: str
     key: int
     ref_key: int
     object_id: str
@@ -85,13 +98,16 @@ class Candidate:
     accepted: bool
     truth_same: int | None
     truth_error_m: float = math.nan
+    time_ms: float = math.nan
 
     def row(self) -> tuple:
+        def num(x: float) -> str:
+            return "" if math.isnan(x) else f"{x:.6g}"
+
         truth = "" if self.truth_same is None else self.truth_same
         return (f"{self.t_s:.6f}", self.kind, self.key, self.ref_key, self.object_id, self.type,
-                f"{self.detector_score:.6g}", f"{self.gate_d2:.6g}",
-                f"{self.verifier_score:.6g}", int(self.accepted), truth,
-                "" if math.isnan(self.truth_error_m) else f"{self.truth_error_m:.6g}")
+                num(self.detector_score), num(self.gate_d2), num(self.verifier_score),
+                int(self.accepted), truth, num(self.truth_error_m), num(self.time_ms))
 
 
 def candidate_table(rows: list[Candidate]) -> Table:
@@ -202,7 +218,7 @@ class _ObjectStage(ABC):
             self.map.drop_stale(t_s, poses)
             pairs = self.map.gate(dets, key, poses)
             assoc = self.map.associate(dets, pairs)
-            self._record(dets, assoc, key, t_s)
+            self._record(dets, assoc, key, t_s, 1e3 * (time.perf_counter() - t0))
             out = self.emit(event, dets, assoc, poses)
             self._update_map(event, dets, assoc, poses)
         self.frame_ms.append(1e3 * (time.perf_counter() - t0))
@@ -214,8 +230,8 @@ class _ObjectStage(ABC):
         """The constraints of this keyframe's associations (among the added keyframes)."""
 
     # --- the map and the candidates -----------------------------------------------------------
-    def _record(self, dets: tuple[Detection, ...], assoc: Association, key: int, t_s: float
-                ) -> None:
+    def _record(self, dets: tuple[Detection, ...], assoc: Association, key: int, t_s: float,
+                time_ms: float) -> None:
         for n, p in enumerate(assoc.pairs):
             obj, d = self.map.objects[p.j], dets[p.i]
             if obj.apriori:
@@ -226,7 +242,8 @@ class _ObjectStage(ABC):
                 truth = None
             self.candidates.append(Candidate(
                 t_s, "object", key, -1 if p.ref_key is None else p.ref_key, obj.id, obj.type,
-                d.score, p.d2, float(assoc.support[n]), n in assoc.accepted, truth))
+                d.score, p.d2, float(assoc.support[n]), n in assoc.accepted, truth,
+                time_ms=time_ms))
 
     def _update_map(self, event: KeyframeEvent, dets: tuple[Detection, ...],
                     assoc: Association, poses: PoseSource) -> None:
@@ -373,6 +390,7 @@ class LoopClosureFrontend(_ObjectStage):
         the two frames directly is not used: across lanes a sideways offset reads partly as
         rotation (the weakly observable mode of the sonar odometry).
         """
+        t0 = time.perf_counter()
         key, t_s = event.keyframe.key, event.keyframe.t_s
         rTk_est = se3.inverse(poses.pose(ref)) @ poses.pose(key)
         refs = np.array([self.map.objects[assoc.pairs[n].j].ref_xy_b for n in matched])
@@ -424,7 +442,7 @@ class LoopClosureFrontend(_ObjectStage):
             t_s, "keyframe", key, ref,
             ";".join(self.map.objects[assoc.pairs[n].j].id for n in matched), "",
             min(dets[assoc.pairs[n].i].score for n in matched), d2_pose, psr, bool(ok), truth,
-            err))
+            err, 1e3 * (time.perf_counter() - t0)))
         if not ok:
             return None
         return LoopClosure(ref, key, rTk, planar_covariance(cov3, OUT_OF_PLANE_SIGMA), psr)
