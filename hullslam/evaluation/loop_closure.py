@@ -33,9 +33,9 @@ REQUIRED_RECALL = 0.90
 
 @dataclass(frozen=True)
 class Candidates:
-    """loop_candidates.csv as columns: t, key, ref_key, detector_score, gate_d2,
-    verifier_score, truth_error_m, time_ms (N,) float; kind, object_id (N,) str;
-    accepted (N,) bool; truth_same (N,) float (1, 0, NaN unlabelled)."""
+    """loop_candidates.csv as columns: t, key, ref_key, detector_score, gate_d2, verifier_score,
+    truth_error_m, time_ms (N,) float; kind, object_id (N,) str; accepted (N,) bool;
+    truth_same (N,) float (1, 0, NaN unlabelled)."""
 
     t: np.ndarray
     kind: np.ndarray
@@ -43,9 +43,11 @@ class Candidates:
     ref_key: np.ndarray
     object_id: np.ndarray
     detector_score: np.ndarray
+    gate_d2: np.ndarray
     verifier_score: np.ndarray
     accepted: np.ndarray
     truth_same: np.ndarray
+    truth_error_m: np.ndarray
     time_ms: np.ndarray
 
     def of(self, kind: str) -> np.ndarray:
@@ -90,8 +92,10 @@ def read_candidates(path: Path | str) -> Candidates:
         np.asarray(cols["t"], float), np.asarray(cols["kind"], str),
         np.asarray(cols["key"], float), np.asarray(cols["ref_key"], float),
         np.asarray(cols["object_id"], str), np.asarray(cols["detector_score"], float),
-        np.asarray(cols["verifier_score"], float), np.asarray(cols["accepted"], float) == 1,
-        np.asarray(cols["truth_same"], float), np.asarray(cols["time_ms"], float))
+        np.asarray(cols["gate_d2"], float), np.asarray(cols["verifier_score"], float),
+        np.asarray(cols["accepted"], float) == 1,
+        np.asarray(cols["truth_same"], float), np.asarray(cols["truth_error_m"], float),
+        np.asarray(cols["time_ms"], float))
 
 
 @dataclass(frozen=True)
@@ -135,13 +139,15 @@ def pr_curve(score: np.ndarray, truth: np.ndarray, accepted: np.ndarray) -> PrCu
 class RunPr:
     """One run's loop-closure analysis: curves per kind, the time per loop-closure event
     (ms, one per keyframe with a revisit candidate: its detection and association plus every
-    verification), and the accepted closures (M, 2) as (ref_key, key)."""
+    verification), the accepted closures (M, 2) as (ref_key, key) and their relative pose's
+    translation error against the ground truth (M,) m (NaN without it)."""
 
     label: str
     path: Path
     curves: dict[str, PrCurve]
     event_ms: np.ndarray
     closures: np.ndarray
+    closure_error_m: np.ndarray
 
 
 def run_pr(path: Path | str, label: str) -> RunPr:
@@ -162,7 +168,8 @@ def run_pr(path: Path | str, label: str) -> RunPr:
         events.append(first + float(np.nansum(c.time_ms[verify])))
     closures = np.column_stack([c.ref_key[revisit & c.accepted],
                                 c.key[revisit & c.accepted]]).astype(int).reshape(-1, 2)
-    return RunPr(label, path, curves, np.asarray(events), closures)
+    return RunPr(label, path, curves, np.asarray(events), closures,
+                 c.truth_error_m[revisit & c.accepted])
 
 
 def run_folders(paths: Sequence[Path | str]) -> list[Path]:

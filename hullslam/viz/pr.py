@@ -152,14 +152,18 @@ def _short_names(folders: Sequence[Path]) -> list[str]:
 
 def _summary(runs: Sequence[RunPr]) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
     header = ("run", "kind", "candidates labelled", "true", "precision", "recall",
-              "accepted wrong", "events", "event median ms", "event max ms")
+              "accepted wrong", "closure error max m", "events", "event median ms",
+              "event max ms")
     rows = []
     for r in runs:
         for kind, c in r.curves.items():
-            ev = r.event_ms if kind == "keyframe" else np.zeros(0)
+            closures = kind == "keyframe"
+            ev = r.event_ms if closures else np.zeros(0)
+            err = r.closure_error_m[np.isfinite(r.closure_error_m)] if closures else []
             rows.append((r.label, kind, str(c.n_labelled), str(c.n_true),
                          _fmt(c.operating_precision), _fmt(c.operating_recall),
-                         str(c.accepted_wrong), str(len(ev)),
+                         str(c.accepted_wrong), _fmt(float(np.max(err))) if len(err) else "n/a",
+                         str(len(ev)),
                          _fmt(float(np.median(ev))) if len(ev) else "n/a",
                          _fmt(float(np.max(ev))) if len(ev) else "n/a"))
     return header, tuple(rows)

@@ -8,8 +8,9 @@ consistent associations (``association.ObjectMap``). Then:
   a-priori map, or a mapped object once confirmed) into a ``LandmarkObservation``
   (bearing-range from the sonar, covariance through the plate projection): the landmark
   factors of iSAM2, the updates of a filter.
-- ``loop_closure`` looks for revisits: accepted associations with mapped objects whose
-  reference keyframe is at least ``min_gap_s`` older. Per such reference keyframe (the ones
+- ``loop_closure`` looks for revisits: accepted associations with map objects (a-priori or
+  mapped) whose reference sighting (the best of their first visit) is at least
+  ``min_gap_s`` older. Per such reference keyframe (the ones
   with most matched objects first) the two sonar frames are registered
   (``register_sonar``); the closure is kept when the registration is sure (PSR), agrees with
   the estimate's relative pose under its uncertainty (Mahalanobis, 3 dof) and carries every
@@ -21,8 +22,8 @@ gated association (kind ``object``) and per verified keyframe pair (kind ``keyfr
 the detector's and the verifier's scores, whether it was accepted and, with the recording's
 ground truth, whether it truly is the same object or place (``truth_same``).
 
-Both sources share the map's logic; switched on together, each keeps its own map (one
-detection pass each).
+Switched on together, the loop-closure stage sends the landmark constraints as well (one map,
+one detection pass) and the objects stage stands aside.
 """
 
 from __future__ import annotations
@@ -195,6 +196,11 @@ class _ObjectStage(ABC):
         self.candidates: list[Candidate] = []
         self.frame_ms: list[float] = []
         self.n_detections = 0
+        self.in_graph: set[str] = set()  # a-priori objects whose LandmarkPrior was sent
+        # Both sources on: the loop-closure stage also sends the landmark constraints.
+        sources = context.sources
+        self.shared = bool(sources is not None and getattr(sources, "objects", None)
+                           and getattr(sources, "loop_closure", None))
 
     @classmethod
     def create(cls, config: ObjectsConfig | None, context: FrontendContext) -> _ObjectStage:
@@ -265,6 +271,22 @@ class _ObjectStage(ABC):
         return LandmarkObservation(key, obj.id, float(d.bearing_rad), float(d.range_m),
                                    0.5 * (cov_br + cov_br.T))
 
+    def landmark_constraints(self, key: int, dets: tuple[Detection, ...], assoc: Association
+                             ) -> list[Constraint]:
+        """An observation per accepted association with a confirmed object; an a-priori
+        object's first comes with its LandmarkPrior (the map's position and sigma)."""
+        out: list[Constraint] = []
+        sigma2 = self.config.association.map_sigma_m ** 2
+        for n in sorted(assoc.accepted):
+            p = assoc.pairs[n]
+            obj = self.map.objects[p.j]
+            if obj.apriori and obj.id not in self.in_graph:
+                self.in_graph.add(obj.id)
+                out.append(LandmarkPrior(obj.id, obj.w_p, sigma2 * np.eye(3)))
+            if obj.confirmed:
+                out.append(self.observation(key, obj, dets[p.i]))
+        return out
+
     def summary(self) -> FrontendSummary:
         rows = self.candidates
         objects = [c for c in rows if c.kind == "object"]
@@ -283,36 +305,29 @@ class _ObjectStage(ABC):
 
 
 class ObjectsFrontend(_ObjectStage):
-    """``objects``: landmark observations of the associated map objects (module docstring)."""
+    """``objects``: landmark observations of the associated map objects (module docstring).
+    With ``loop_closure`` on as well, that stage sends them from its own map and this one
+    stands aside (one detection pass, one map)."""
 
     name: ClassVar[str] = "objects"
     produces: ClassVar[frozenset[type]] = frozenset({LandmarkObservation, LandmarkPrior})
 
-    def __init__(self, config: ObjectsConfig, context: FrontendContext) -> None:
-        super().__init__(config, context)
-        self.in_graph: set[str] = set()  # a-priori objects whose LandmarkPrior was sent
+    def after(self, event: KeyframeEvent, view: EstimateView) -> list[Constraint]:
+        return [] if self.shared else super().after(event, view)
 
     def emit(self, event: KeyframeEvent, dets: tuple[Detection, ...], assoc: Association,
              poses: PoseSource) -> list[Constraint]:
-        """An observation per accepted association with a confirmed object; an a-priori
-        object's first comes with its LandmarkPrior (the map's position and sigma)."""
-        out: list[Constraint] = []
-        sigma2 = self.config.association.map_sigma_m ** 2
-        for n in sorted(assoc.accepted):
-            p = assoc.pairs[n]
-            obj = self.map.objects[p.j]
-            if obj.apriori and obj.id not in self.in_graph:
-                self.in_graph.add(obj.id)
-                out.append(LandmarkPrior(obj.id, obj.w_p, sigma2 * np.eye(3)))
-            if obj.confirmed:
-                out.append(self.observation(event.keyframe.key, obj, dets[p.i]))
-        return out
+        return self.landmark_constraints(event.keyframe.key, dets, assoc)
+
+    def summary(self) -> FrontendSummary:
+        return FrontendSummary() if self.shared else super().summary()
 
 
 class LoopClosureFrontend(_ObjectStage):
     """``loop_closure``: revisits verified by registration (module docstring)."""
 
     name: ClassVar[str] = "loop_closure"
+    # With ``objects`` on too it sends that source's landmark constraints as well.
     produces: ClassVar[frozenset[type]] = frozenset({LoopClosure})
 
     def __init__(self, config: ObjectsConfig, context: FrontendContext) -> None:
@@ -340,20 +355,22 @@ class LoopClosureFrontend(_ObjectStage):
     def emit(self, event: KeyframeEvent, dets: tuple[Detection, ...], assoc: Association,
              poses: PoseSource) -> list[Constraint]:
         t_s = event.keyframe.t_s
+        landmarks = (self.landmark_constraints(event.keyframe.key, dets, assoc) if self.shared
+                     else [])
         if t_s - self.last_closure_s < self.lc.hold_s:
-            return []
+            return landmarks
         by_ref: dict[int, list[int]] = defaultdict(list)
         for n in assoc.accepted:
             p = assoc.pairs[n]
             obj = self.map.objects[p.j]
-            if (not obj.apriori and obj.confirmed and p.ref_key is not None
+            if (obj.confirmed and p.ref_key is not None
                     and t_s - obj.ref_t_s >= self.lc.min_gap_s and p.ref_key in self.images):
                 by_ref[p.ref_key].append(n)
         if not by_ref:
-            return []
+            return landmarks
         t0 = time.perf_counter()
         order = sorted(by_ref, key=lambda r: (-len(by_ref[r]), r))[:self.lc.max_registrations]
-        out: list[Constraint] = []
+        out: list[Constraint] = landmarks
         for ref in order:
             closure = self._verify(event, dets, assoc, by_ref[ref], ref, poses)
             if closure is not None:
