@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hullslam.config.base import load_config
-from hullslam.evaluation.loop_closure import read_candidates
+from hullslam.evaluation.loop_closure import read_candidates, run_pr
 from hullslam.io.run import machine_load
 from hullslam.pipeline import ExperimentConfig, run_experiment
 from hullslam.viz.pr import pr_to_folder
@@ -37,13 +37,16 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 FIT = (("objects_aliasing", 11), ("objects_revisit", 22))
 REPORT = (("objects_aliasing", 4), ("objects_revisit", 21))
+ROBUST_SHARE = 0.2
 WRONG_POSE_M = 0.2  # a closure this far off the true relative pose would bend the map
 CHI2_3_999 = 16.27  # the pose check at consistency_probability 0.999
 
 
-def experiment(scene: str, seed: int, closures: bool, min_psr: float | None) -> ExperimentConfig:
+def experiment(scene: str, seed: int, closures: bool, min_psr: float | None,
+               wrong_share: float = 0.0) -> ExperimentConfig:
     sets = [f"dataset.scenario={ROOT / 'configs/scenarios' / scene}.yaml",
-            "dataset.stream=true", f"seed={seed}", f"name={scene}_s{seed}",
+            f"frontend.objects.wrong_candidate_share={wrong_share}", "dataset.stream=true",
+            f"seed={seed}", f"name={scene}_s{seed}",
             f"sources.objects={str(closures).lower()}",
             f"sources.loop_closure={str(closures).lower()}"]
     if min_psr is not None:
@@ -51,13 +54,16 @@ def experiment(scene: str, seed: int, closures: bool, min_psr: float | None) -> 
     return load_config(ExperimentConfig, HERE / "aliasing.yaml", sets)
 
 
-def run(work: Path, scene: str, seed: int, closures: bool, min_psr: float | None = None
-        ) -> Path:
-    out = work / f"{scene}_s{seed}_{'closures' if closures else 'open'}"
+def run(work: Path, scene: str, seed: int, closures: bool, min_psr: float | None = None,
+        wrong_share: float = 0.0) -> Path:
+    """The run's folder in WORK (made unless it is there: the study can be continued)."""
+    out = work / (f"{scene}_s{seed}_{'closures' if closures else 'open'}"
+                  + (f"_wrong{wrong_share:g}" if wrong_share else ""))
     if not (out / "metrics.json").is_file():
         shutil.rmtree(out, ignore_errors=True)
         t0 = time.perf_counter()
-        print(run_experiment(experiment(scene, seed, closures, min_psr), out), flush=True)
+        print(run_experiment(experiment(scene, seed, closures, min_psr, wrong_share), out),
+              flush=True)
         print(f"  {out.name}: {time.perf_counter() - t0:.0f} s", flush=True)
     return out
 
@@ -105,6 +111,10 @@ def main() -> None:
         open_ = run(args.work, scene, seed, False)
         report_runs.append(closed)
         rows.append((scene, seed, open_, closed))
+    # Robustness: 20 % of the detections get a wrong same-type map object among their gated
+    # candidates before the joint test (wrong_candidate_share); the ATE against the clean run.
+    robust = [(scene, seed, run(args.work, scene, seed, True, min_psr, ROBUST_SHARE))
+              for scene, seed in REPORT]
     pr_dir = args.work / "pr"
     shutil.rmtree(pr_dir, ignore_errors=True)
     analyses = pr_to_folder(report_runs, pr_dir)
@@ -112,10 +122,12 @@ def main() -> None:
     shutil.rmtree(figures, ignore_errors=True)
     shutil.copytree(pr_dir / "plots", figures)
     shutil.copy(pr_dir / "summary.csv", HERE / "summary.csv")
-    write_results(rows, analyses, min_psr, fit_notes, args.work, time.time() - t_start)
+    write_results(rows, analyses, robust, min_psr, fit_notes, args.work,
+                  time.time() - t_start)
 
 
-def write_results(rows, analyses, min_psr, fit_notes, work: Path, elapsed_s: float) -> None:
+def write_results(rows, analyses, robust, min_psr, fit_notes, work: Path, elapsed_s: float
+                  ) -> None:
     load = machine_load()
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
@@ -147,6 +159,18 @@ def write_results(rows, analyses, min_psr, fit_notes, work: Path, elapsed_s: flo
             f"{_f(ob.operating_precision if ob else np.nan)} | "
             f"{np.median(a.event_ms) if len(a.event_ms) else float('nan'):.0f} | "
             f"{np.max(a.event_ms) if len(a.event_ms) else float('nan'):.0f} |")
+    lines += ["", f"## Robustness: {ROBUST_SHARE:.0%} wrong candidates injected past the "
+              "detector", "", "| scene | seed | ATE clean m | ATE injected m | change | "
+              "injected pairs accepted by the joint test | closures accepted | wrong |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for (scene, seed, r), (_, _, _, closed) in zip(robust, rows, strict=True):
+        a = run_pr(r, r.name)
+        clean, hit = metric(closed, "ate_rmse_m"), metric(r, "ate_rmse_m")
+        injected = metric(r, "loop_closure_injected_accepted")
+        wrong = a.curves["keyframe"].accepted_wrong if "keyframe" in a.curves else 0
+        lines.append(f"| {scene} | {seed} | {clean:.4f} | {hit:.4f} | "
+                     f"{100 * (hit - clean) / clean:+.1f} % | {injected:.0f} | "
+                     f"{len(a.closures)} | {wrong} |")
     lines += [
         "", "Recall is among the scored candidates (each keyframe of a revisit is one), so a "
         "revisit with some accepted keyframes counts its other keyframes as misses; the "

@@ -197,6 +197,7 @@ class _ObjectStage(ABC):
         self.frame_ms: list[float] = []
         self.n_detections = 0
         self.in_graph: set[str] = set()  # a-priori objects whose LandmarkPrior was sent
+        self.injected = [0, 0]  # wrong_candidate_share's pairs: rejected, accepted
         # Both sources on: the loop-closure stage also sends the landmark constraints.
         sources = context.sources
         self.shared = bool(sources is not None and getattr(sources, "objects", None)
@@ -240,6 +241,8 @@ class _ObjectStage(ABC):
                 time_ms: float) -> None:
         for n, p in enumerate(assoc.pairs):
             obj, d = self.map.objects[p.j], dets[p.i]
+            if p.injected:
+                self.injected[n in assoc.accepted] += 1
             if obj.apriori:
                 truth = self.truth.on_object(t_s, d.xy_b_m, obj.id)
             elif obj.ref_key is not None:
@@ -296,6 +299,9 @@ class _ObjectStage(ABC):
             f"{self.name}_object_accepted": Metric(sum(c.accepted for c in objects), ""),
             f"{self.name}_map_objects": Metric(sum(o.confirmed for o in self.map.objects), ""),
         }
+        if self.config.wrong_candidate_share:
+            metrics[f"{self.name}_injected"] = Metric(sum(self.injected), "")
+            metrics[f"{self.name}_injected_accepted"] = Metric(self.injected[1], "")
         labelled = [c for c in objects if c.accepted and c.truth_same is not None]
         if labelled:
             metrics[f"{self.name}_object_precision"] = Metric(
