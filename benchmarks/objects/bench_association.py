@@ -55,14 +55,16 @@ class View:
 DENSITY = 0.5  # objects per m^2 (10 000 on ~20 000 m^2: both sides and the bottom of a hull)
 
 
-def association(n: int, repeats: int, rng: np.random.Generator) -> tuple[float, float]:
-    """Median ms of gate + associate against n objects, and of a plain distance scan."""
+def association(n: int, repeats: int, rng: np.random.Generator
+                ) -> tuple[float, float, float, float]:
+    """Median ms of gate + associate against n objects and of a plain distance scan, and the
+    mean detections and gated pairs per keyframe."""
     kinds = ("anode", "hole", "sea_chest_grating")
     length = n / DENSITY / 12.0
     pts = np.column_stack([rng.uniform(0, length, n), rng.uniform(0, 12, n), np.zeros(n)])
     objects = [MapObject(f"o{i}", kinds[i % 3], w_p=p) for i, p in enumerate(pts)]
     m = ObjectMap(ObjectAssociationConfig(), objects, revisit_s=60.0)
-    times, scans = [], []
+    times, scans, n_dets, n_pairs = [], [], [], []
     for _ in range(repeats):
         wTb = se3.planar(rng.uniform(0, length), rng.uniform(2, 10), rng.uniform(-np.pi, np.pi))
         bTw = se3.inverse(wTb)
@@ -73,14 +75,18 @@ def association(n: int, repeats: int, rng: np.random.Generator) -> tuple[float, 
                 for j in near]
         poses = PoseSource(View(wTb[None], 0.1, 0.5))
         t0 = time.perf_counter()
-        m.associate(dets, m.gate(dets, 0, poses))
+        pairs = m.gate(dets, 0, poses)
+        m.associate(dets, pairs)
         times.append(time.perf_counter() - t0)
+        n_dets.append(len(dets))
+        n_pairs.append(len(pairs))
         t0 = time.perf_counter()
         for d in dets:
             w = (wTb @ np.r_[d.xy_b_m, 0.0, 1.0])[:3]
             np.flatnonzero(np.linalg.norm(pts - w, axis=1) < 2.0)
         scans.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times)), 1e3 * float(np.median(scans))
+    return (1e3 * float(np.median(times)), 1e3 * float(np.median(scans)),
+            float(np.mean(n_dets)), float(np.mean(n_pairs)))
 
 
 def loop_closure_event(repeats: int) -> list[float]:
@@ -109,10 +115,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args()
     rng = np.random.default_rng(0)
-    print(f"{'map objects':>12} {'gate+associate ms':>18} {'scan ms':>8}")
+    print(f"{'map objects':>12} {'gate+associate ms':>18} {'scan ms':>8} {'detections':>10} "
+          f"{'pairs':>6}")
     for n in (100, 1000, 3000, 10000):
-        assoc, scan = association(n, args.repeats, rng)
-        print(f"{n:>12} {assoc:>18.3f} {scan:>8.3f}")
+        assoc, scan, dets, pairs = association(n, args.repeats, rng)
+        print(f"{n:>12} {assoc:>18.3f} {scan:>8.3f} {dets:>10.1f} {pairs:>6.1f}")
     ev = loop_closure_event(max(3, args.repeats // 4))
     print(f"loop-closure event (detection, association, {CONFIG_SEARCH} registrations): "
           f"median {np.median(ev):.0f} ms, max {np.max(ev):.0f} ms over {len(ev)}")

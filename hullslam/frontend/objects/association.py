@@ -26,6 +26,7 @@ gratings.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -187,6 +188,11 @@ class ObjectMap:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.wrong_share = wrong_share
         self._n_new = 0
+        self._tentative: list[MapObject] = []  # new objects not yet confirmed (or dropped)
+        # Objects per reference keyframe, and the keyframes no object refers to any more
+        # (for a stage that keeps the reference frames: it takes them with ``released``).
+        self.ref_count: Counter[int] = Counter()
+        self._released: set[int] = set()
 
     def _static_points(self) -> np.ndarray:
         """World points for the index without an estimate: a-priori points; a mapped object
@@ -211,6 +217,8 @@ class ObjectMap:
         obj = MapObject(f"obj_{self._n_new:05d}", det.type, confirmed=False)
         self.sighted(obj, det, key, t_s)
         self.objects.append(obj)
+        if not obj.confirmed:
+            self._tentative.append(obj)
         i = len(self.objects) - 1
         self.by_id[obj.id] = i
         self.index.add(i, self.world_point(obj, poses), lambda: self.points(poses))
@@ -229,17 +237,35 @@ class ObjectMap:
         if not obj.confirmed and obj.sightings >= self.config.confirm_sightings:
             obj.confirmed = True
         if first_visit and det.score > obj.ref_score:
+            self._release(obj.ref_key)
+            self.ref_count[key] += 1
             obj.ref_key, obj.ref_t_s, obj.ref_score = key, t_s, det.score
             obj.ref_xy_b, obj.ref_cov_b = det.xy_b_m.copy(), det.cov_b.copy()
             return True
         return False
 
+    def _release(self, key: int | None) -> None:
+        if key is not None:
+            self.ref_count[key] -= 1
+            if self.ref_count[key] <= 0:
+                del self.ref_count[key]
+                self._released.add(key)
+
+    def released(self) -> set[int]:
+        """The reference keyframes released since the last call."""
+        out, self._released = self._released, set()
+        return out
+
     def drop_stale(self, t_s: float, poses: PoseSource) -> list[MapObject]:
-        """Forget tentative objects not seen for ``tentative_timeout_s`` (clutter)."""
-        stale = [o for o in self.objects if not o.confirmed
-                 and t_s - o.last_t_s > self.config.tentative_timeout_s]
+        """Forget tentative objects not seen for ``tentative_timeout_s`` (clutter); only the
+        tentative ones are looked at, not the whole map."""
+        self._tentative = [o for o in self._tentative if not o.confirmed]
+        stale = [o for o in self._tentative if t_s - o.last_t_s > self.config.tentative_timeout_s]
         if stale:
             gone = {id(o) for o in stale}
+            for o in stale:
+                self._release(o.ref_key)
+            self._tentative = [o for o in self._tentative if id(o) not in gone]
             self.objects = [o for o in self.objects if id(o) not in gone]
             self.by_id = {o.id: i for i, o in enumerate(self.objects)}
             self.index.rebuild(self.points(poses))

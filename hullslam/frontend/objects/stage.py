@@ -352,11 +352,11 @@ class LoopClosureFrontend(_ObjectStage):
     def _update_map(self, event: KeyframeEvent, dets: tuple[Detection, ...],
                     assoc: Association, poses: PoseSource) -> None:
         super()._update_map(event, dets, assoc, poses)
-        refs = {o.ref_key for o in self.map.objects if o.ref_key is not None}
-        if event.keyframe.key in refs:
+        if event.keyframe.key in self.map.ref_count:
             self.images[event.keyframe.key] = event.frame.image
-        for k in [k for k in self.images if k not in refs]:
-            del self.images[k]
+        for k in self.map.released():
+            if k not in self.map.ref_count:
+                self.images.pop(k, None)
 
     def emit(self, event: KeyframeEvent, dets: tuple[Detection, ...], assoc: Association,
              poses: PoseSource) -> list[Constraint]:
