@@ -11,10 +11,11 @@ from hullslam.config.schema import SonarConfig, WorldConfig
 from hullslam.evaluation.detection import FramePose, label_frame, pr_point
 from hullslam.frontend.objects import Detection, ObjectDetector
 from hullslam.geometry.sonar import SonarGeometry, plate_jacobian, plate_to_polar, polar_to_plate
-from hullslam.hull.objects import HullObject, build_objects
+from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
 from hullslam.io.recording import read_visibility
 from hullslam.sim.appearance import Appearance
+from hullslam.sim.objects import build_objects
 from hullslam.sim.sonar import SonarRenderer
 
 GEO = SonarGeometry()

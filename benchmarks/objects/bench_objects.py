@@ -28,9 +28,9 @@ import numpy as np  # noqa: E402
 from hullslam.config.objects import ObjectDetectorConfig  # noqa: E402
 from hullslam.config.schema import SonarConfig, WorldConfig  # noqa: E402
 from hullslam.frontend.objects import ObjectDetector  # noqa: E402
-from hullslam.hull.objects import build_objects  # noqa: E402
 from hullslam.hull.surface import Hull  # noqa: E402
 from hullslam.sim.appearance import Appearance  # noqa: E402
+from hullslam.sim.objects import build_objects  # noqa: E402
 from hullslam.sim.sonar import SonarRenderer  # noqa: E402
 
 cv2.setNumThreads(1)

@@ -30,9 +30,9 @@ from hullslam.evaluation.loop_closure import (  # noqa: E402
     run_folders,
     run_pr,
 )
-from hullslam.hull.objects import read_objects_yaml  # noqa: E402
 from hullslam.io.atomic import AtomicFolder  # noqa: E402
 from hullslam.io.csvio import write_rows  # noqa: E402
+from hullslam.io.objects import read_objects_yaml  # noqa: E402
 from hullslam.io.recording import HullFile  # noqa: E402
 from hullslam.viz.report import ReportSection, write_html_report  # noqa: E402
 from hullslam.viz.run import plot_plate_trajectory  # noqa: E402
