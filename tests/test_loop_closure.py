@@ -144,3 +144,12 @@ def test_objects_source_sends_the_map_prior_once_then_observations():
     again = stage.after(KeyframeEvent(Keyframe(1, 1.0), SonarFrame(1, 1.0, image), {}),
                         View(np.stack([wTb, wTb]), [0.05, 0.05], [0.5, 0.5]))
     assert [type(c) for c in again] == [LandmarkObservation]
+
+
+def test_a_revisit_whose_views_do_not_overlap_is_scored_not_registered():
+    """A guess that puts the reference's view beside this frame's fan: nothing to compare,
+    the candidate gets no score (and no error from an all-masked registration)."""
+    (image,) = frames(SCENE, [A], [5])
+    stage = LoopClosureFrontend.create(CONFIG, FrontendContext(GEO))
+    _, _, psr = stage._register(image, image, se3.planar(0.0, 25.0, 0.0))
+    assert psr == -np.inf

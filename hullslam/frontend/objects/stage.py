@@ -69,6 +69,9 @@ CANDIDATE_HEADER = ("t", "kind", "key", "ref_key", "object_id", "type", "detecto
 # (roll, pitch, z) sigmas of a planar loop closure: rad, rad, m (the hull prior holds them).
 OUT_OF_PLANE_SIGMA = (np.deg2rad(2.0), np.deg2rad(2.0), 0.05)
 PLANAR = [3, 4, 2]  # x, y, yaw in the Pose3 tangent order
+# A revisit is verified only when the resampled view holds at least this share of the
+# reference frame's bins (else the registration has next to nothing to compare).
+MIN_OVERLAP = 0.1
 
 
 @dataclass(frozen=True)
@@ -389,8 +392,11 @@ class LoopClosureFrontend(_ObjectStage):
     def _register(self, image_r: np.ndarray, image_k: np.ndarray, guess: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, float]:
         """rTk (4, 4) from registering the reference frame against this one resampled to the
-        reference's view under ``guess`` (rTk), its planar covariance (3, 3) and the PSR."""
+        reference's view under ``guess`` (rTk), its planar covariance (3, 3) and the PSR
+        (-inf when the views share under MIN_OVERLAP of the bins)."""
         view, valid = view_from(image_k, self.geometry, se3.inverse(guess))
+        if valid.mean() < MIN_OVERLAP:  # the two views hardly overlap: nothing to verify
+            return guess, np.eye(3), -math.inf
         reg = register_sonar(image_r, view, self.geometry, self.lc.registration,
                              width_px=self.lc.width_px, mask=valid)
         correction, cov3 = body_motion(se3.planar(reg.x_m * self.scale_x, reg.y_m,
