@@ -260,7 +260,10 @@ def compare(runs: tuple[Path, ...], out: Path) -> None:
                 type=click.Path(file_okay=False, path_type=Path))
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder to write (must not exist or be empty).")
-def pr(runs: tuple[Path, ...], out: Path) -> None:
+@click.option("--max-error-m", type=click.FloatRange(min=0.0, min_open=True), default=0.2,
+              show_default=True,
+              help="A loop closure further than this from the true relative pose is wrong.")
+def pr(runs: tuple[Path, ...], out: Path, max_error_m: float) -> None:
     """Loop-closure precision and recall of RUN folders.
 
     Reads each RUN's loop_candidates.csv (or every one below a folder: an experiment of
@@ -271,7 +274,7 @@ def pr(runs: tuple[Path, ...], out: Path) -> None:
     from hullslam.text import count
     from hullslam.viz.pr import pr_to_folder
 
-    result = pr_to_folder(runs, out)
+    result = pr_to_folder(runs, out, max_error_m)
     closures = sum(len(r.closures) for r in result)
     click.echo(f"wrote {out}: {count(len(result), 'run')}, "
                f"{count(closures, 'accepted loop closure')}")

@@ -103,6 +103,12 @@ def test_hullslam_pr_on_runs_and_below_a_folder(tiny_run, tmp_path):
                  "plots/event_times.png", "plots/closures_a.png"):
         assert (tmp_path / "pr" / name).is_file(), name
     assert run_folders([a]) == [a]
+    # The true revisit at keyframe 5 is 0.02 m off: wrong under --max-error-m 0.01.
+    strict = cli("pr", str(a), "--out", str(tmp_path / "pr_strict"), "--max-error-m", "0.01")
+    assert strict.exit_code == 0, strict.output
+    with (tmp_path / "pr_strict" / "pr.csv").open() as f:
+        kf = [r for r in csv.DictReader(f) if r["kind"] == "keyframe"]
+    assert [float(r["precision"]) for r in kf] == pytest.approx([0.25, 1 / 3, 0.5, 1.0])
 
 
 def test_bad_candidates_are_named_by_file_row_and_column(tiny_run, tmp_path):

@@ -4,10 +4,13 @@ per loop-closure event. Nothing is re-run: the candidates carry their scores and
 
 Per kind of candidate (``keyframe``: a revisited keyframe pair, a LoopClosure if accepted;
 ``object``: a detection with a map object): at a threshold T the candidates with
-``verifier_score >= T`` are the positives; precision = the share of them with ``truth_same``
-1, recall = the share of all ``truth_same`` 1 candidates among them (recall among the scored
-candidates: a revisit that never became a candidate is not counted). The run's own decision
-(``accepted``, which adds the other checks) is the operating point.
+``verifier_score >= T`` are the positives; precision = the share of them that are right,
+recall = the share of all right candidates among them (recall among the scored candidates: a
+revisit that never became a candidate is not counted). An object candidate is right when
+``truth_same`` is 1; a revisit when it is also within ``max_error_m`` of the true relative
+pose (``truth_error_m``): the same place with a wrong pose would bend the map as much as a
+wrong place. The run's own decision (``accepted``, which adds the other checks) is the
+operating point.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ KINDS = ("keyframe", "object")
 # The thesis's requirement on loop closures (Section 5-4): precision and recall at least.
 REQUIRED_PRECISION = 0.98
 REQUIRED_RECALL = 0.90
+MAX_ERROR_M = 0.2  # a revisit's verified pose further than this from the truth is wrong
 
 
 @dataclass(frozen=True)
@@ -150,16 +154,18 @@ class RunPr:
     closure_error_m: np.ndarray
 
 
-def run_pr(path: Path | str, label: str) -> RunPr:
-    """The analysis of the run folder ``path`` (its loop_candidates.csv)."""
+def run_pr(path: Path | str, label: str, max_error_m: float = MAX_ERROR_M) -> RunPr:
+    """The analysis of the run folder ``path`` (its loop_candidates.csv); a revisit further
+    than ``max_error_m`` from the true relative pose counts as wrong."""
     path = Path(path)
     if not (path / CANDIDATES).is_file():
         raise HullSlamError(f"{path}: no {CANDIDATES} (the run had neither the objects nor the "
                             "loop_closure source)")
     c = read_candidates(path / CANDIDATES)
-    curves = {k: pr_curve(c.verifier_score[c.of(k)], c.truth_same[c.of(k)], c.accepted[c.of(k)])
-              for k in KINDS if c.of(k).any()}
     revisit = c.of("keyframe")
+    right = np.where(revisit & (c.truth_error_m > max_error_m), 0.0, c.truth_same)
+    curves = {k: pr_curve(c.verifier_score[c.of(k)], right[c.of(k)], c.accepted[c.of(k)])
+              for k in KINDS if c.of(k).any()}
     events = []
     for key in np.unique(c.key[revisit]):
         verify = revisit & (c.key == key)

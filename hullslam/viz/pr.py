@@ -23,6 +23,7 @@ from hullslam.config.base import read_yaml, validate  # noqa: E402
 from hullslam.evaluation.compare import load_run, recording_of, unique_labels  # noqa: E402
 from hullslam.evaluation.loop_closure import (  # noqa: E402
     KINDS,
+    MAX_ERROR_M,
     REQUIRED_PRECISION,
     REQUIRED_RECALL,
     RunPr,
@@ -110,12 +111,14 @@ def _closures_on_chart(r: RunPr, path: Path) -> Path | None:
                                  loop_closures=keys)
 
 
-def pr_to_folder(paths: Sequence[Path | str], out: Path | str) -> list[RunPr]:
+def pr_to_folder(paths: Sequence[Path | str], out: Path | str,
+                 max_error_m: float = MAX_ERROR_M) -> list[RunPr]:
     """Analyse the run folders under ``paths`` and write DIR (see the module docstring)
-    atomically. Returns the runs' analyses."""
+    atomically; a revisit further than ``max_error_m`` from the true relative pose is wrong.
+    Returns the runs' analyses."""
     folders = run_folders(paths)
-    runs = [run_pr(f, label) for f, label in zip(folders, unique_labels(_short_names(folders)),
-                                                 strict=True)]
+    runs = [run_pr(f, label, max_error_m)
+            for f, label in zip(folders, unique_labels(_short_names(folders)), strict=True)]
     with AtomicFolder(out) as folder:
         d = folder.tmp
         header, rows = pr_rows(runs)
@@ -129,9 +132,10 @@ def pr_to_folder(paths: Sequence[Path | str], out: Path | str) -> list[RunPr]:
             figures.append(plot_event_times(runs, d / "plots" / "event_times.png"))
         for r in runs[:CHART_RUNS]:
             figures.append(_closures_on_chart(r, d / "plots" / f"closures_{r.label}.png"))
-        notes = [f"{len(runs)} run(s); recall is among the scored candidates; the star is each "
-                 "run's own decision (accepted), which adds the pose and object checks to "
-                 "the score threshold"]
+        notes = [f"{len(runs)} run(s); recall is among the scored candidates; a revisit is "
+                 f"right when it is the same place and within {max_error_m:g} m of the true "
+                 "relative pose; the star is each run's own decision (accepted), which adds "
+                 "the pose and object checks to the score threshold"]
         if len(runs) > CHART_RUNS:
             notes.append(f"closures drawn for the first {CHART_RUNS} runs only")
         write_html_report(d / "report.html", "loop-closure precision and recall", [
