@@ -148,9 +148,11 @@ class LoopClosureConfig(StrictModel):
     their detections (``object_probability``, 2 dof each)."""
 
     min_gap_s: float = Field(60.0, gt=0, le=1e6)
-    # The registration of the resampled view (PSR at width_px 512): true revisits give 28-31
-    # on tests/test_loop_closure.py's rendered scene, a look-alike place 0.4 m across 12.
-    min_psr: float = Field(20.0, ge=0, le=1e4)
+    # The registration of the resampled view (PSR at width_px 512): fitted on
+    # objects_aliasing seed 11 and objects_revisit seed 22 (experiments/loop_closure: the
+    # smallest whole PSR above every wrong candidate passing the pose check, 14.1); true
+    # revisits give 28-31 on tests/test_loop_closure.py's scene, a look-alike place 12.
+    min_psr: float = Field(15.0, ge=0, le=1e4)
     consistency_probability: float = Field(0.999, gt=0, lt=1)
     object_probability: float = Field(0.99, gt=0, lt=1)
     # At most this many reference keyframes registered per keyframe, and after an accepted
