@@ -101,7 +101,8 @@ class DatasetConfig(StrictModel):
 
 
 class _SourceParameters(StrictModel):
-    """Which measurement sources become constraints (null = the back-end's default).
+    """Which measurement sources become constraints (null = the back-end's default; for the
+    opt-in sources, objects and loop_closure, null is off).
 
     depth_sigma_m: 1-sigma white noise of a DepthPrior; null: the recording's sensor
     specification (robot.yaml ``sensors.depth``: accuracy_fs_pct of full_scale_m; the
