@@ -22,8 +22,10 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
+cv2.setNumThreads(1)  # one thread, so the thread's CPU time is the whole cost
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
 
@@ -89,25 +91,27 @@ def association(n: int, repeats: int, rng: np.random.Generator
             float(np.mean(n_dets)), float(np.mean(n_pairs)))
 
 
-def loop_closure_event(repeats: int) -> list[float]:
-    """ms of the revisiting keyframe's ``after`` (detection to verified closure)."""
+def loop_closure_event(repeats: int) -> tuple[list[float], list[float]]:
+    """Wall and CPU (this thread) ms of the revisiting keyframe's ``after`` (detection to
+    verified closure)."""
     from test_loop_closure import CONFIG, SCENE, A, frames
     from test_object_detection import GEO
     B = (100.3, 5.8, np.deg2rad(3.0))
     im_a, im_b = frames(SCENE, [A, B], [5, 6])
     wA, wB = se3.planar(*A), se3.planar(*B)
-    out = []
+    out, cpu = [], []
     for _ in range(repeats):
         stage = LoopClosureFrontend.create(CONFIG, FrontendContext(GEO))
         stage.after(KeyframeEvent(Keyframe(0, 0.0), SonarFrame(0, 0.0, im_a), {}),
                     View(wA[None], 0.01, 0.05))
         view = View(np.stack([wA, wB @ se3.planar(0.15, -0.1, np.deg2rad(1.0))]), 0.3, 2.0)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         closures = stage.after(KeyframeEvent(Keyframe(1, 100.0), SonarFrame(1, 100.0, im_b),
                                              {}), view)
         out.append(1e3 * (time.perf_counter() - t0))
+        cpu.append(1e3 * (time.thread_time() - c0))
         assert len(closures) == 1, "the benchmark's revisit must be accepted"
-    return out
+    return out, cpu
 
 
 def main() -> None:
@@ -120,9 +124,10 @@ def main() -> None:
     for n in (100, 1000, 3000, 10000):
         assoc, scan, dets, pairs = association(n, args.repeats, rng)
         print(f"{n:>12} {assoc:>18.3f} {scan:>8.3f} {dets:>10.1f} {pairs:>6.1f}")
-    ev = loop_closure_event(max(3, args.repeats // 4))
+    ev, cpu = loop_closure_event(max(3, args.repeats // 4))
     print(f"loop-closure event (detection, association, {CONFIG_SEARCH} registrations): "
-          f"median {np.median(ev):.0f} ms, max {np.max(ev):.0f} ms over {len(ev)}")
+          f"wall median {np.median(ev):.0f} ms, max {np.max(ev):.0f} ms; CPU median "
+          f"{np.median(cpu):.0f} ms, over {len(ev)}")
     print(f"load average {machine_load()['load_average_1min']}")
 
 
