@@ -1,4 +1,6 @@
-"""Objects in sonar frames: detection now; association and loop closure build on it."""
+"""Objects in sonar frames: the detector (``detector``), the association of detections to the
+map (``association``) and the ``objects`` / ``loop_closure`` sources built on them
+(``stage``)."""
 
 from hullslam.frontend.objects.detector import (
     DESCRIPTOR_FIELDS,
