@@ -73,10 +73,14 @@ class SonarGeometry:
 
     def column_of_bearing(self, bearing_rad: np.ndarray) -> np.ndarray:
         """Fractional column index of a bearing; NaN outside the field of view."""
+        bearing = np.asarray(bearing_rad, dtype=float)
+        if self.bearings_deg is None:  # uniform: the linear map, 4x cheaper than np.interp
+            half = np.deg2rad(self.fov_deg) / 2.0
+            col = (half - bearing) * ((self.n_beams - 1) / (2.0 * half))
+            return np.where((col >= 0.0) & (col <= self.n_beams - 1), col, np.nan)
         b = self.bearings_rad
-        col = np.interp(-np.asarray(bearing_rad), -b, np.arange(self.n_beams, dtype=float),
-                        left=np.nan, right=np.nan)
-        return col
+        return np.interp(-bearing, -b, np.arange(self.n_beams, dtype=float), left=np.nan,
+                         right=np.nan)
 
     def row_of_range(self, range_m: np.ndarray) -> np.ndarray:
         """Fractional row index of a slant range; NaN outside the range window."""
