@@ -487,3 +487,17 @@ def test_distance_to_invalid_is_exact():
     assert d.dtype == np.float32
     np.testing.assert_array_equal(d, ndimage.distance_transform_edt(mask).astype(np.float32))
 
+
+
+def test_column_of_bearing_uniform_and_listed():
+    """The uniform linear map and the listed-bearings interpolation agree: beam centres give
+    their column, half a spacing gives the half column, outside the fan gives NaN."""
+    uniform = SonarGeometry(fov_deg=130.0, n_beams=256)
+    listed = SonarGeometry(fov_deg=130.0, n_beams=256,
+                           bearings_deg=tuple(np.rad2deg(uniform.bearings_rad)))
+    spacing = np.deg2rad(130.0) / 255
+    b = np.r_[uniform.bearings_rad, uniform.bearings_rad[:-1] - spacing / 2,
+              np.deg2rad([65.01, -65.01, 90.0])]
+    expected = np.r_[np.arange(256), np.arange(255) + 0.5, [np.nan] * 3]
+    for g in (uniform, listed):
+        np.testing.assert_allclose(g.column_of_bearing(b), expected, atol=1e-9)
