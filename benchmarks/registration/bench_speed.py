@@ -27,8 +27,8 @@ import numpy as np  # noqa: E402
 from hullslam.config.schema import ScenarioConfig, SonarConfig  # noqa: E402
 from hullslam.frontend.registration import register_sonar  # noqa: E402
 from hullslam.geometry.sonar import polar_to_cartesian  # noqa: E402
-from hullslam.hull.objects import build_objects  # noqa: E402
 from hullslam.sim.appearance import Appearance  # noqa: E402
+from hullslam.sim.objects import build_objects  # noqa: E402
 from hullslam.sim.sonar import SonarRenderer  # noqa: E402
 
 cv2.setNumThreads(1)
