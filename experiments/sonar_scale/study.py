@@ -20,9 +20,9 @@ The bias of a group of pairs is sum(measured x - true x) / sum(true x) (the dist
 chaining them), with its standard error from the pairs' spread.
 
     python experiments/sonar_scale/study.py [--scenes weld_line_ds2 quickstart] [--pairs 40]
-        [--seed 0] [--only steps|bands|shift|sim] [--work /tmp/sonar_scale]
+        [--seed 0] [--only steps|bands|shift|sim|pull] [--work /tmp/sonar_scale]
 
-(the ``sim`` study on the first scene only).
+(the ``sim`` and ``pull`` studies on the first scene only).
 
 Per-pair results are cached as JSON in WORK (one file per scene, study and seed; delete them
 after a change of the registration or the renderer). RESULTS.md next to this file gets the
@@ -52,7 +52,7 @@ from hullslam.sim.sonar import SPECKLE_TABLE_BITS, SonarRenderer
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
-STUDIES = ("steps", "bands", "shift", "sim")
+STUDIES = ("steps", "bands", "shift", "sim", "pull")
 N_F = 3  # the odometry's frame step
 BANDS_M = ((0.2, 2.5), (2.5, 5.0), (5.0, 7.5), (7.5, 10.0))
 SHIFTS_M = (0.005, 0.01, 0.02, 0.03, 0.04, 0.06, 0.09)
@@ -461,7 +461,9 @@ def write_report(results: dict, args: argparse.Namespace) -> None:
     makers = {"steps": ("Preset steps, one switched off at a time", report_steps),
               "bands": ("By slant-range band (only that band's polar bins)", report_bands),
               "shift": ("By shift size (pure forward motion)", report_shift),
-              "sim": ("By simulator factor (`default`)", report_sim)}
+              "sim": ("By simulator factor (`default`)", report_sim),
+              "pull": ("The pull left with a smooth speckle (2 cm straight ahead unless "
+                       "\"mission pairs\"; 20 pairs)", report_pull)}
     for study, res in results.items():
         title, make = makers[study]
         text += [f"### {title}", "", *make(res), ""]
@@ -478,6 +480,70 @@ def write_report(results: dict, args: argparse.Namespace) -> None:
 
 
 # --------------------------------------------------------------------------------------------
+# the pull left with a smooth speckle
+
+
+def beam_blurred(geometry: SonarGeometry, sigma_beams: float) -> Register:
+    """`default` on polar frames low-passed across beams (Gaussian, sigma in beams)."""
+    k = 2 * int(np.ceil(3 * sigma_beams)) + 1
+
+    def method(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+        blur = [cv2.GaussianBlur(x.astype(np.float32), (k, 1), sigma_beams, sigmaY=0)
+                for x in (a, b)]
+        r = register_sonar(*blur, geometry)
+        return r.x_m, r.y_m, r.dtheta_rad
+    return method
+
+
+PULL_SCENES = {"smooth 4 bins, persistence 1": {"smooth": True, "cell_factor": 4.0,
+                                                "sonar": {"speckle_persistence": 1.0}},
+               "smooth 8 bins, persistence 1": {"smooth": True, "cell_factor": 8.0,
+                                                "sonar": {"speckle_persistence": 1.0}},
+               "smooth 16 bins, persistence 1": {"smooth": True, "cell_factor": 16.0,
+                                                 "sonar": {"speckle_persistence": 1.0}}}
+PULL_SHIFT_M = 0.02
+
+
+def study_pull(name: str, starts, seed):
+    """2 cm straight ahead on hull-fixed smooth speckle only (no fresh speckle): `default`
+    with its spectral weight's sigma changed, and on frames low-passed across beams."""
+    out = {}
+    for sp, kw in PULL_SCENES.items():
+        scene = make_scene(name, **kw)
+        g = scene.geometry
+        methods = {"default (sigma 3 px)": by_preset(g, DEFAULT),
+                   "sigma 1.5 px": by_preset(g, _variant(cartesian={"peak_sigma_px": 1.5})),
+                   "sigma 6 px (2 pyramid levels)": by_preset(g, _variant(
+                       cartesian={"peak_sigma_px": 6.0, "pyramid_levels": 2})),
+                   "taper 15 %": by_preset(g, _variant(both={"taper_fraction": 0.15}))}
+        methods |= {f"frames low-passed across beams, sigma {s} beams": beam_blurred(g, s)
+                    for s in (0.7, 1.0, 1.5)}
+        for m, rows in run_pairs(scene, starts[:20], seed, N_F, methods,
+                                 forward_m=PULL_SHIFT_M).items():
+            out[f"{m}|{sp}"] = rows
+    for sp, kw in SPECKLES.items():
+        scene = make_scene(name, **kw)
+        rows = run_pairs(scene, starts[:20], seed, N_F,
+                         {"default (sigma 3 px)": by_preset(scene.geometry, DEFAULT),
+                          "frames low-passed across beams, sigma 1.0 beams":
+                          beam_blurred(scene.geometry, 1.0)})
+        out |= {f"{m}|mission pairs, {sp}": v for m, v in rows.items()}
+    return out
+
+
+def report_pull(res: dict) -> list[str]:
+    lines = []
+    for sc, r in res.items():
+        cols = sorted({k.split("|")[1] for k in r}, key=list(dict.fromkeys(
+            k.split("|")[1] for k in r)).index)
+        methods = list(dict.fromkeys(k.split("|")[0] for k in r))
+        lines += _table([f"{sc}: `default` with", *cols],
+                        [[m, *(_cell(r[f"{m}|{c}"]) if f"{m}|{c}" in r else "-"
+                               for c in cols)] for m in methods])
+    return lines
+
+
+# --------------------------------------------------------------------------------------------
 # main
 
 
@@ -487,7 +553,7 @@ def cached(work: Path, scene_name: str, study: str, seed: int, n: int) -> dict:
         return json.loads(path.read_text())
     starts = pair_starts(make_scene(scene_name), n, seed, max((N_F, *SIM_NF)))
     rows = {"steps": study_steps, "bands": study_bands, "shift": study_shift,
-            "sim": study_sim}[study](scene_name, starts, seed)
+            "sim": study_sim, "pull": study_pull}[study](scene_name, starts, seed)
     work.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(rows))
     return rows
@@ -501,11 +567,18 @@ def main() -> None:
     ap.add_argument("--only", choices=STUDIES)
     ap.add_argument("--work", type=Path, default=Path("/tmp/sonar_scale"))
     args = ap.parse_args()
-    studies = (args.only,) if args.only else STUDIES
-    # The simulator study (many renderer variants) runs on the first scene only.
-    results = {s: {sc: cached(args.work, sc, s, args.seed, args.pairs)
-                   for sc in (args.scenes[:1] if s == "sim" else args.scenes)}
-               for s in studies}
+    # The simulator and pull studies (many renderer variants) run on the first scene only.
+    def scenes(study: str) -> list[str]:
+        return args.scenes[:1] if study in ("sim", "pull") else args.scenes
+
+    for study in (args.only,) if args.only else STUDIES:
+        for sc in scenes(study):
+            cached(args.work, sc, study, args.seed, args.pairs)
+    # The report has every study whose results are all cached (so --only adds one).
+    results = {s: {sc: cached(args.work, sc, s, args.seed, args.pairs) for sc in scenes(s)}
+               for s in STUDIES
+               if all((args.work / f"{sc}_{s}_seed{args.seed}_pairs{args.pairs}.json").exists()
+                      for sc in scenes(s))}
     write_report(results, args)
 
 
