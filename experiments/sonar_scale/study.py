@@ -14,7 +14,10 @@ split by
   the estimate towards zero by a share that falls with d;
 - ``sim``: simulator factors: speckle persistence, the size of the hull-fixed speckle cell,
   speckle blurred across beams like the scene (the beam's azimuth width), texture contrast,
-  the fixed gain patterns, sonar tilt and height, n_f.
+  the fixed gain patterns, sonar tilt and height, n_f; and a continuous ("smooth") hull-fixed
+  speckle (``StudyRenderer``) against the renderer's cells;
+- ``pull``: what is left with the smooth speckle, 2 cm straight ahead: the spectral weight's
+  width, the taper, the coherence weight, frames low-passed across beams.
 
 The bias of a group of pairs is sum(measured x - true x) / sum(true x) (the distance error of
 chaining them), with its standard error from the pairs' spread.
@@ -154,7 +157,7 @@ class StudyRenderer(SonarRenderer):
         return (fixed + fresh) * np.float32(1.0 / looks)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scene:
     mission: SimulatedMission
     renderer: SonarRenderer
@@ -506,7 +509,8 @@ PULL_SHIFT_M = 0.02
 
 def study_pull(name: str, starts, seed):
     """2 cm straight ahead on hull-fixed smooth speckle only (no fresh speckle): `default`
-    with its spectral weight's sigma changed, and on frames low-passed across beams."""
+    with its spectral weight's sigma, taper or coherence weight changed, and on frames
+    low-passed across beams; then the mission's pairs."""
     out = {}
     for sp, kw in PULL_SCENES.items():
         scene = make_scene(name, **kw)
@@ -515,7 +519,9 @@ def study_pull(name: str, starts, seed):
                    "sigma 1.5 px": by_preset(g, _variant(cartesian={"peak_sigma_px": 1.5})),
                    "sigma 6 px (2 pyramid levels)": by_preset(g, _variant(
                        cartesian={"peak_sigma_px": 6.0, "pyramid_levels": 2})),
-                   "taper 15 %": by_preset(g, _variant(both={"taper_fraction": 0.15}))}
+                   "taper 15 %": by_preset(g, _variant(both={"taper_fraction": 0.15})),
+                   "coherence weight, box 9": by_preset(g, _variant(
+                       cartesian={"coherence_box": 9}))}
         methods |= {f"frames low-passed across beams, sigma {s} beams": beam_blurred(g, s)
                     for s in (0.7, 1.0, 1.5)}
         for m, rows in run_pairs(scene, starts[:20], seed, N_F, methods,
@@ -525,6 +531,8 @@ def study_pull(name: str, starts, seed):
         scene = make_scene(name, **kw)
         rows = run_pairs(scene, starts[:20], seed, N_F,
                          {"default (sigma 3 px)": by_preset(scene.geometry, DEFAULT),
+                          "coherence weight, box 9": by_preset(scene.geometry, _variant(
+                              cartesian={"coherence_box": 9})),
                           "frames low-passed across beams, sigma 1.0 beams":
                           beam_blurred(scene.geometry, 1.0)})
         out |= {f"{m}|mission pairs, {sp}": v for m, v in rows.items()}
