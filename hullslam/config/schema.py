@@ -6,7 +6,7 @@ Angles in configs are degrees (``_deg``); everything inside the code is SI (rad)
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field, model_validator
 
@@ -303,38 +303,220 @@ Mission = Annotated[
 
 
 # --- events --------------------------------------------------------------------------------
-class SlipWindowConfig(StrictModel):
-    """Wheel slip in a time window: the robot moves at ``robot_speed_factor`` of its wheel speed."""
+class WindowConfig(StrictModel):
+    """A time window [t_start_s, t_end_s) of the mission."""
 
     t_start_s: float = Field(ge=0)
     t_end_s: float = Field(gt=0)
-    robot_speed_factor: float = Field(0.3, ge=0, le=1)
 
     @model_validator(mode="after")
-    def _ordered(self) -> SlipWindowConfig:
+    def _ordered(self) -> WindowConfig:
         if self.t_end_s <= self.t_start_s:
             raise ValueError("t_end_s must be after t_start_s")
         return self
 
 
-class EncoderFailureConfig(StrictModel):
+class SlipWindowConfig(WindowConfig):
+    """Wheel slip in a time window: the robot moves at ``robot_speed_factor`` of its wheel speed."""
+
+    robot_speed_factor: float = Field(0.3, ge=0, le=1)
+
+
+class EncoderFailureConfig(WindowConfig):
     """An encoder failure: ``stuck`` (holds its last value), ``zero``, or ``dropout`` (NaN)."""
 
     sensor: Literal["front", "left", "right", "steer"]
     mode: Literal["stuck", "zero", "dropout"]
-    t_start_s: float = Field(ge=0)
-    t_end_s: float = Field(gt=0)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> EncoderFailureConfig:
-        if self.t_end_s <= self.t_start_s:
-            raise ValueError("t_end_s must be after t_start_s")
-        return self
 
 
 class EventsConfig(StrictModel):
+    """What happens during the mission: slip, and sensor faults in time windows.
+
+    sonar_blind: the sonar sees no hull (only its noise floor and speckle: aerated water, the
+    head knocked out of its tilt); imu_dropouts: no IMU samples; depth_stuck: the depth
+    sensor repeats its last reading.
+    """
+
     slip: list[SlipWindowConfig] = []
     encoder_failures: list[EncoderFailureConfig] = []
+    sonar_blind: list[WindowConfig] = []
+    imu_dropouts: list[WindowConfig] = []
+    depth_stuck: list[WindowConfig] = []
+
+
+# --- realism -------------------------------------------------------------------------------
+# Error sources that no estimator model holds (issue 14). The ``ideal`` profile (the default)
+# has none of them, so a scenario simulates exactly as it did before they existed; the
+# ``realistic`` profile switches on the parts listed in ``realism.sources`` with the defaults
+# below, every amplitude, rate and tolerance times ``realism.strength``.
+REALISM_SOURCES = ("wheels", "body", "hull", "depth", "timing", "calibration")
+RealismSource = Literal["wheels", "body", "hull", "depth", "timing", "calibration"]
+
+
+class _Scalable(StrictModel):
+    """A realism part whose amplitudes, rates and tolerances scale with the strength; the
+    fields named in ``_fixed`` (durations, periods, sizes) do not."""
+
+    _fixed: ClassVar[tuple[str, ...]] = ()
+
+    def scaled(self, strength: float) -> _Scalable:
+        update = {name: value * strength for name, value in self.model_dump().items()
+                  if name not in self._fixed and isinstance(value, float)}
+        for name, field in type(self).model_fields.items():  # keep probabilities within bounds
+            for bound in field.metadata:
+                if name in update and getattr(bound, "le", None) is not None:
+                    update[name] = min(update[name], bound.le)
+        return self.model_copy(update=update)
+
+
+class WheelRealismConfig(_Scalable):
+    """What the wheels do that the tricycle model and the encoder model do not hold.
+
+    understeer: the body turns this much less than the steering angle says (the front wheel
+    scrubs sideways); a mission constant ~ N(understeer_pct, understeer_pct / 3); the rear
+    wheels roll with the true turn. Sideways skid of the rear axle while steering:
+    ``skid_frac`` x speed x sin(steer), outwards; on slime (slip factor f < 1) the robot slides
+    down the hull at ``slide_mps`` x (1 - f) x the slope; plus a slow sideways wander (sigma
+    ``wander_mps``, 10 s). The autopilot steers back, as a real one following the lane would.
+    One wheel slipping while the others grip: episodes (Poisson, ``single_slip_per_min`` per
+    wheel) of ``single_slip_s`` in which that wheel turns ``single_slip_pct`` % more. A magnet
+    wheel crossing a weld bead lifts off with probability ``lift_probability`` and spins
+    ``lift_spin_m`` more than the ground it covers. Encoder dropouts (NaN): Poisson,
+    ``dropout_per_min`` per encoder, ``dropout_s`` long.
+    """
+
+    _fixed: ClassVar[tuple[str, ...]] = ("single_slip_s", "dropout_s")
+
+    understeer_pct: float = Field(3.0, ge=0, le=50)
+    skid_frac: float = Field(0.05, ge=0, le=1)
+    slide_mps: float = Field(0.004, ge=0, le=0.1)
+    wander_mps: float = Field(0.0005, ge=0, le=0.05)
+    single_slip_per_min: float = Field(0.3, ge=0, le=60)
+    single_slip_s: float = Field(4.0, gt=0, le=600)
+    single_slip_pct: float = Field(25.0, ge=0, le=500)
+    lift_probability: float = Field(0.2, ge=0, le=1)
+    lift_spin_m: float = Field(0.02, ge=0, le=1)
+    dropout_per_min: float = Field(0.2, ge=0, le=60)
+    dropout_s: float = Field(0.5, gt=0, le=60)
+
+
+class BodyRealismConfig(_Scalable):
+    """The body is not on the design surface: it rests on its three wheels, each on whatever
+    lies under it: the true hull (its dents and waviness, realism.hull), weld beads and anodes
+    (their heights from the world), and fouling ``fouling_thickness_m`` thick at level 1
+    (thinner with the fouling level, +-50 % with its patches). Height, roll and pitch follow
+    from the three contact heights. Seen by the IMU, the depth sensor and the ground truth;
+    the sonar images are rendered at the nominal height above the hull (the calibration part
+    draws the sonar's height error)."""
+
+    fouling_thickness_m: float = Field(0.012, ge=0, le=0.2)
+
+
+class HullRealismConfig(_Scalable):
+    """The hull as built, against the design drawing that hull.yaml and objects.yaml carry.
+
+    Plates dish between frames (every ``panel_length_m`` along s) and stiffeners (every
+    ``panel_width_m`` along g): sin x sin dishes, inwards, each panel's depth ~ U(0.5, 1.5) x
+    ``waviness_m``; dents (``dents_per_100m2``, depth ~ U(0.5, 1) x ``dent_depth_m``, Gaussian,
+    radius ~ U(0.5, 1) x ``dent_radius_m``). Beam, bilge radius and draft (the waterline read
+    off the draft marks) off by U(+-tolerance); the weld layout (butt and seam spacing) scaled
+    by U(+-``layout_pct``) % about the hull's middle, each weld and listed object moved by
+    N(0, ``weld_position_m``) / N(0, ``object_position_m``).
+    """
+
+    _fixed: ClassVar[tuple[str, ...]] = ("panel_length_m", "panel_width_m", "dent_radius_m")
+
+    waviness_m: float = Field(0.006, ge=0, le=0.2)
+    panel_length_m: float = Field(0.8, gt=0.1, le=10)
+    panel_width_m: float = Field(0.8, gt=0.1, le=10)
+    dent_depth_m: float = Field(0.03, ge=0, le=0.5)
+    dent_radius_m: float = Field(0.4, gt=0.02, le=5)
+    dents_per_100m2: float = Field(0.5, ge=0, le=100)
+    beam_tol_m: float = Field(0.05, ge=0, le=2)
+    bilge_radius_tol_m: float = Field(0.15, ge=0, le=2)
+    draft_tol_m: float = Field(0.05, ge=0, le=2)
+    layout_pct: float = Field(0.05, ge=0, le=5)
+    weld_position_m: float = Field(0.01, ge=0, le=1)
+    object_position_m: float = Field(0.02, ge=0, le=1)
+
+
+class DepthRealismConfig(_Scalable):
+    """Depth errors beyond a constant offset and white noise.
+
+    Temperature: the sensor settles from an offset ~ N(0, ``settle_fs_pct`` % FS) with time
+    constant ``settle_time_s``, then drifts (Gauss-Markov, sigma ``drift_fs_pct`` % FS,
+    ``drift_time_s``). The waterline moves against the hull (tide at the berth, cargo and
+    ballast) by ``level_amplitude_m`` over ``level_period_s`` (random phase). Waves: surface
+    amplitude ``wave_amplitude_m``, period ``wave_period_s``, their pressure decaying with
+    depth as exp(-k depth) (deep-water waves, k = 4 pi^2 / (g T^2)). Stuck readings: Poisson,
+    ``stuck_per_hour``, each ``stuck_s`` long (the reading repeats)."""
+
+    _fixed: ClassVar[tuple[str, ...]] = ("settle_time_s", "drift_time_s", "level_period_s",
+                                         "wave_period_s", "stuck_s")
+
+    settle_fs_pct: float = Field(0.1, ge=0, le=10)
+    settle_time_s: float = Field(600.0, gt=0, le=1e6)
+    drift_fs_pct: float = Field(0.05, ge=0, le=10)
+    drift_time_s: float = Field(3600.0, gt=0, le=1e7)
+    level_amplitude_m: float = Field(0.03, ge=0, le=10)
+    level_period_s: float = Field(44712.0, gt=0, le=1e7)  # the 12.42 h lunar tide
+    wave_amplitude_m: float = Field(0.1, ge=0, le=5)
+    wave_period_s: float = Field(6.0, gt=0.5, le=60)
+    stuck_per_hour: float = Field(6.0, ge=0, le=3600)
+    stuck_s: float = Field(2.0, gt=0, le=600)
+
+
+class TimingRealismConfig(_Scalable):
+    """Clocks. Each sonar frame is stamped ``latency`` after its ping (a mission constant ~
+    N(``sonar_latency_s``, ``sonar_latency_sd_s``)) plus N(0, ``stamp_jitter_s``); frames are
+    dropped with probability ``frame_drop_pct`` % (absent from frames.csv); the IMU stream has
+    gaps (Poisson, ``imu_gaps_per_hour``, each ``imu_gap_s`` long)."""
+
+    _fixed: ClassVar[tuple[str, ...]] = ("imu_gap_s",)
+
+    sonar_latency_s: float = Field(0.05, ge=0, le=2)
+    sonar_latency_sd_s: float = Field(0.02, ge=0, le=1)
+    stamp_jitter_s: float = Field(0.003, ge=0, le=0.5)
+    frame_drop_pct: float = Field(1.0, ge=0, le=90)
+    imu_gaps_per_hour: float = Field(6.0, ge=0, le=3600)
+    imu_gap_s: float = Field(0.3, gt=0, le=60)
+
+
+class CalibrationRealismConfig(_Scalable):
+    """The robot as built differs from its calibration files: each value is drawn once per
+    mission, uniformly within +- its datasheet / drawing tolerance; sonar.yaml and robot.yaml
+    keep the nominal values (what the user has), the simulation uses the drawn ones."""
+
+    sonar_tilt_deg: float = Field(1.0, ge=0, le=10)
+    sonar_yaw_deg: float = Field(0.5, ge=0, le=10)  # the head's heading on the robot
+    sonar_height_m: float = Field(0.01, ge=0, le=0.2)
+    sonar_mount_m: float = Field(0.01, ge=0, le=0.5)  # mount_x_m and mount_y_m each
+    wheel_radius_pct: float = Field(1.0, ge=0, le=20)  # tyre wear and compression
+    track_m: float = Field(0.005, ge=0, le=0.2)
+    arm_m: float = Field(0.005, ge=0, le=0.2)
+    steer_offset_deg: float = Field(0.5, ge=0, le=10)  # the steering encoder's zero
+
+
+class RealismConfig(StrictModel):
+    """Which realism parts are on, how strong, and their parameters (see REALISM_SOURCES)."""
+
+    profile: Literal["ideal", "realistic"] = "ideal"
+    sources: list[RealismSource] = list(REALISM_SOURCES)  # what ``realistic`` switches on
+    strength: float = Field(1.0, ge=0, le=10)
+    wheels: WheelRealismConfig = WheelRealismConfig()
+    body: BodyRealismConfig = BodyRealismConfig()
+    hull: HullRealismConfig = HullRealismConfig()
+    depth: DepthRealismConfig = DepthRealismConfig()
+    timing: TimingRealismConfig = TimingRealismConfig()
+    calibration: CalibrationRealismConfig = CalibrationRealismConfig()
+
+    def on(self, source: RealismSource) -> bool:
+        """Whether ``source`` is simulated."""
+        return self.profile == "realistic" and source in self.sources and self.strength > 0
+
+    def part(self, source: RealismSource) -> _Scalable | None:
+        """The part's parameters at the configured strength, None when it is off."""
+        return getattr(self, source).scaled(self.strength) if self.on(source) else None
 
 
 # --- the scenario --------------------------------------------------------------------------
@@ -352,3 +534,4 @@ class ScenarioConfig(StrictModel):
     sensors: SensorsConfig = SensorsConfig()
     mission: Mission = StraightMission()
     events: EventsConfig = EventsConfig()
+    realism: RealismConfig = RealismConfig()

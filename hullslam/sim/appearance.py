@@ -369,4 +369,31 @@ class Appearance:
 
     def height(self, s: np.ndarray, g: np.ndarray) -> np.ndarray:
         """Protrusion along the outward normal (m) at chart points (m)."""
-        return self.surface(s, g).height
+        return self.relief(s, g)[0]
+
+    def relief(self, s: np.ndarray, g: np.ndarray, footprint_m: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Protrusion (m) at chart points (m), averaged over ``footprint_m``, and whether each
+        point is on a weld bead (half of the footprint or more); without the reflectivity,
+        and each box evaluated only near its rectangle (for many points: wheel tracks)."""
+        s = np.asarray(s, np.float32)
+        g = np.asarray(g, np.float32)
+        height = np.zeros(s.shape, np.float32)
+        on_weld = np.zeros(s.shape, bool)
+        for hits in self.welds(s, g, 0.5 * footprint_m):
+            cov = hits.coverage(footprint_m)
+            height.reshape(-1)[hits.at] = self.world.weld_height_m * cov
+            on_weld.reshape(-1)[hits.at[cov >= 0.5]] = True
+        if s.size:
+            m = footprint_m + 0.1
+            for i in self.index.boxes_in(float(s.min()), float(s.max()), float(g.min()),
+                                         float(g.max()), margin_m=footprint_m):
+                s0, s1, g0, g1 = self.objects[int(i)].bounds
+                near = np.flatnonzero((s >= s0 - m) & (s <= s1 + m) & (g >= g0 - m)
+                                      & (g <= g1 + m))
+                if near.size:
+                    p = self.patch(int(i), s.reshape(-1)[near], g.reshape(-1)[near],
+                                   np.zeros(near.size, np.float32), footprint_m)
+                    flat = height.reshape(-1)  # as in surface: the box replaces the plate
+                    flat[near] = np.where(p.inside | (p.height > 0), p.height, flat[near])
+        return height, on_weld

@@ -13,7 +13,8 @@ v sin(alpha) / arm_m, so the centre drives a circle of radius arm_m / tan(alpha)
 Every mission becomes a reference polyline in chart coordinates; a pure-pursuit follower drives
 it with the steering angle and rate limits and an acceleration-limited speed profile that
 starts and stops at rest. The follower knows the true pose (an ideal autopilot); wheel slip
-therefore slows the robot down without pushing it off the path.
+therefore slows the robot down without pushing it off the path, and sideways skid
+(``Skid``, realism) is steered back as it shows.
 """
 
 from __future__ import annotations
@@ -108,6 +109,27 @@ def slip_intervals(motion: MotionTruth) -> list[tuple[float, float, float]]:
         for a, b in zip(starts, ends, strict=True)
         if f[a] != 1.0 and b > a
     ]
+
+
+@dataclass(frozen=True)
+class Skid:
+    """Sideways motion that the tricycle model does not have (``realism.wheels``).
+
+    understeer: the body turns this fraction less than the steering says. skid_frac: the rear
+    axle skids outwards at skid_frac x ground speed x sin(steer). slide_mps: on slime (slip
+    factor f < 1) the robot slides down the hull at slide_mps x (1 - f) x ``downhill(g)``, the
+    slope along +g (1 on a vertical side, 0 on the flat bottom), given on the grid
+    ``downhill_g_m`` with values ``downhill``. wander_mps: sigma of a slow (``wander_time_s``)
+    Gauss-Markov sideways velocity, drawn from the generator given to simulate_motion.
+    """
+
+    understeer: float
+    skid_frac: float
+    slide_mps: float
+    wander_mps: float
+    downhill_g_m: np.ndarray
+    downhill: np.ndarray
+    wander_time_s: float = 10.0
 
 
 def tricycle_rates(
@@ -296,12 +318,14 @@ def reference_path(config: ScenarioConfig) -> ReferencePath:
 
 
 # --- simulation ----------------------------------------------------------------------------
-def simulate_motion(config: ScenarioConfig, rng: np.random.Generator) -> MotionTruth:
+def simulate_motion(config: ScenarioConfig, rng: np.random.Generator, skid: Skid | None = None,
+                    skid_rng: np.random.Generator | None = None) -> MotionTruth:
     """Drive the configured mission with the path follower; the true motion at ``sim_rate_hz``.
 
     The robot starts at rest at ``mission.start`` and stops at rest at the end of the
     reference path (or at ``duration_max_s``). ``rng`` drives the small autopilot wiggle
     (``robot.steer_wiggle_deg``, ``robot.speed_wiggle_frac``); same seed, same motion.
+    ``skid`` adds the sideways motion of :class:`Skid`, its wander drawn from ``skid_rng``.
     """
     path = reference_path(config)
     seg_len = np.hypot(*np.diff(path.points, axis=0).T)
@@ -310,7 +334,7 @@ def simulate_motion(config: ScenarioConfig, rng: np.random.Generator) -> MotionT
         raise HullSlamError("mission: the reference path has zero length")
     path = ReferencePath(path.points[keep], path.yaw[keep], path.curvature[keep],
                          path.corner[keep])
-    return _follow(path, config, rng)
+    return _follow(path, config, rng, skid, skid_rng)
 
 
 def _pursuit_correction(path: ReferencePath, u_cum: np.ndarray, robot: RobotConfig) -> np.ndarray:
@@ -348,26 +372,26 @@ def _pursuit_correction(path: ReferencePath, u_cum: np.ndarray, robot: RobotConf
     return correction
 
 
-def _wiggle_blocks(
-    robot: RobotConfig, dt_s: float, rng: np.random.Generator
-) -> Iterator[tuple[list[float], list[float]]]:
-    """Endless blocks of autopilot wiggle: steering (rad) and relative speed disturbances."""
-    sigmas = (math.radians(robot.steer_wiggle_deg), robot.speed_wiggle_frac)
-    if sigmas == (0.0, 0.0):
+def _gm_blocks(sigmas: tuple[float, ...], tau_s: float, dt_s: float, rng: np.random.Generator
+               ) -> Iterator[list[list[float]]]:
+    """Endless blocks of independent Gauss-Markov sequences, one list per sigma."""
+    if not any(sigmas):
         zeros = [0.0] * _WIGGLE_CHUNK
         while True:
-            yield zeros, zeros
-    state: list[np.ndarray | None] = [None, None]
+            yield [zeros] * len(sigmas)
+    state: list[np.ndarray | None] = [None] * len(sigmas)
     while True:
         block = []
         for c, sigma in enumerate(sigmas):
-            seq = gauss_markov(_WIGGLE_CHUNK, dt_s, sigma, robot.wiggle_time_s, rng, x0=state[c])
+            seq = gauss_markov(_WIGGLE_CHUNK, dt_s, sigma, tau_s, rng, x0=state[c])
             state[c] = seq[-1]
             block.append(seq[:, 0].tolist())
-        yield block[0], block[1]
+        yield block
 
 
-def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generator) -> MotionTruth:
+def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generator,
+            skid: Skid | None = None, skid_rng: np.random.Generator | None = None
+            ) -> MotionTruth:
     """Pure pursuit along the polyline; a lean scalar loop (python floats, math module)."""
     robot, mission = config.robot, config.mission
     seg = np.diff(path.points, axis=0)
@@ -402,9 +426,17 @@ def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generato
     areas = [(a.s_min_m, a.s_max_m, a.g_min_m, a.g_max_m, a.robot_speed_factor)
              for a in config.world.slime_areas]
     has_slip = bool(windows or areas)
-    wiggle = _wiggle_blocks(robot, dt, rng)
+    wiggle = _gm_blocks((math.radians(robot.steer_wiggle_deg), robot.speed_wiggle_frac),
+                        robot.wiggle_time_s, dt, rng)
     wig_steer: list[float] = []
     wig_speed: list[float] = []
+    if skid is not None:
+        keep_turn = 1.0 - skid.understeer
+        wander = _gm_blocks((skid.wander_mps,), skid.wander_time_s, dt, skid_rng)
+        wander_v: list[float] = []
+        slope_step = float(skid.downhill_g_m[1] - skid.downhill_g_m[0])
+        slope_g0, slope = float(skid.downhill_g_m[0]), skid.downhill.tolist()
+        n_slope = len(slope) - 1
     cos, sin, tan, atan, sqrt = math.cos, math.sin, math.tan, math.atan, math.sqrt
 
     x, y = mission.start.s_m, mission.start.g_m
@@ -426,6 +458,8 @@ def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generato
     while k < n_max:
         if w >= len(wig_steer):
             wig_steer, wig_speed = next(wiggle)
+            if skid is not None:
+                (wander_v,) = next(wander)
             w = 0
 
         # Projection on the path: i is the nearest path point, found by descent (advance while
@@ -507,6 +541,7 @@ def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generato
         if v_profile > v_max:
             v_profile = v_max
         v = v_profile * (1.0 + wig_speed[w])
+        lateral = wander_v[w] * dt if skid is not None else 0.0
         w += 1
 
         if has_slip:
@@ -533,10 +568,19 @@ def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generato
 
         # Exact integration of the arc driven over the step (constant speed and steering).
         dyaw = step * tan(steer) / arm
+        if skid is not None:
+            dyaw *= keep_turn
+            lateral -= skid.skid_frac * step * sin(steer)  # outwards of the turn
         half = 0.5 * dyaw
         chord = step * sin(half) / half if (half > 1e-12 or half < -1e-12) else step
         x += chord * cos(yaw + half)
         y += chord * sin(yaw + half)
+        if skid is not None:
+            x -= lateral * sin(yaw + half)
+            y += lateral * cos(yaw + half)
+            if slip < 1.0:  # sliding down the hull on slime
+                q = int((y - slope_g0) / slope_step)
+                y += skid.slide_mps * (1.0 - slip) * dt * slope[min(max(q, 0), n_slope)]
         yaw += dyaw
         k += 1
         if last:
@@ -555,6 +599,10 @@ def _follow(path: ReferencePath, config: ScenarioConfig, rng: np.random.Generato
     slip_arr = np.array(rec_slip)
     v_front = v_centre / np.cos(steer_arr)
     _, yaw_rate_cmd, v_left, v_right = tricycle_rates(v_front, steer_arr, arm, robot.track_m)
+    if skid is not None:  # the rear wheels roll with the turn the body makes
+        yaw_rate_cmd = keep_turn * yaw_rate_cmd
+        v_left = v_centre - 0.5 * robot.track_m * yaw_rate_cmd
+        v_right = v_centre + 0.5 * robot.track_m * yaw_rate_cmd
     return MotionTruth(
         t=np.arange(len(rec_x)) * dt, s=np.array(rec_x), g=np.array(rec_y), yaw=np.array(rec_yaw),
         steer=steer_arr, v_front=v_front, v_left=v_left, v_right=v_right,

@@ -3,27 +3,43 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.spatial.transform import Rotation
 
 from hullslam.config.base import dump_yaml
-from hullslam.config.schema import ScenarioConfig
-from hullslam.hull.objects import HullObject, build_objects
+from hullslam.config.schema import REALISM_SOURCES, ScenarioConfig
+from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
 from hullslam.io.recording import HullFile, RecordingWriter, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.appearance import Appearance
+from hullslam.sim.realism import (
+    BodyContact,
+    Truth,
+    body_contact,
+    depth_errors,
+    encoder_errors,
+    frame_times,
+    imu_gap_windows,
+    realize,
+    stuck_windows,
+    with_stuck,
+    without_windows,
+)
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
-from hullslam.sim.sensors import simulate_depth, simulate_imu, simulate_wheels
+from hullslam.sim.sensors import body_pose, simulate_depth, simulate_imu, simulate_wheels
 from hullslam.sim.sonar import SonarRenderer
 from hullslam.trajectory import Trajectory, planar_quat
 
 # Independent random streams, derived from the config seed in this fixed order, so adding a
-# sensor or changing the sonar size never changes the robot's path for the same seed.
-STREAMS = ("motion", "wheels", "imu", "depth", "world", "sonar")
+# sensor or changing the sonar size never changes the robot's path for the same seed. New
+# streams go at the end, so existing seeds keep their paths; the realism parts have one each.
+STREAMS = ("motion", "wheels", "imu", "depth", "world", "sonar",
+           "calibration", "hull", "body", "wheel_realism", "depth_realism", "timing")
 
 Progress = Callable[[Iterable, int, str], Iterable]
 
@@ -37,9 +53,16 @@ def random_streams(seed: int) -> dict[str, np.random.Generator]:
 
 @dataclass(frozen=True)
 class SimulatedMission:
-    """Everything of a mission except the sonar images."""
+    """Everything of a mission except the sonar images.
+
+    ``config`` is the scenario as its files state it (the nominal calibration, the design
+    hull and map); ``truth`` the world as simulated (hullslam.sim.realism; the config itself
+    without realism). ``hull`` and ``objects`` are as built (what the sonar sees); ``body``
+    what the wheels rest on (None: the body lies on the hull surface).
+    """
 
     config: ScenarioConfig
+    truth: Truth
     hull: Hull
     objects: list[HullObject]
     motion: MotionTruth
@@ -47,22 +70,33 @@ class SimulatedMission:
     wheel_failures: list[dict]
     imu: ImuSeries
     depth: DepthSeries
-    frame_t: np.ndarray  # (K,) s, sonar frame times
+    frame_t: np.ndarray  # (K,) s, the sonar frames' time stamps (frames.csv)
+    ping_t: np.ndarray  # (K,) s, when those frames were pinged (what their images show)
+    body: BodyContact | None = None
 
     @property
     def frame_motion(self) -> MotionTruth:
-        return self.motion.at(self.frame_t)
+        """The motion at the frames' ping times."""
+        return self.motion.at(self.ping_t)
 
     def groundtruth(self) -> Trajectory:
-        """Body poses at the frame times in the plate frame (the unrolled hull chart)."""
-        m = self.frame_motion
-        position = np.column_stack([m.s, m.g, np.zeros_like(m.s)])
-        return Trajectory(m.t, position, planar_quat(m.yaw), "plate")
+        """Body poses at the frame stamps in the plate frame: the chart of the design hull
+        (hull.yaml), z the height above its surface."""
+        m = self.motion.at(self.frame_t)
+        if self.body is None and self.truth.config.hull == self.config.hull:
+            position = np.column_stack([m.s, m.g, np.zeros_like(m.s)])
+            return Trajectory(m.t, position, planar_quat(m.yaw), "plate")
+        sRb, p = body_pose(self.hull, m, self.body)
+        design = self.config.hull.build()
+        s, g, height = design.chart(p)
+        pRb = design.frame(s, g).swapaxes(-1, -2) @ sRb
+        return Trajectory(m.t, np.column_stack([s, g, height]),
+                          Rotation.from_matrix(pRb).as_quat(), "plate")
 
     def ship_poses(self) -> Trajectory:
-        """Body poses at the frame times in the ship frame."""
-        m = self.frame_motion
-        sRb, position = self.hull.pose(m.s, m.g, m.yaw)
+        """Body poses at the frame stamps in the ship frame."""
+        m = self.motion.at(self.frame_t)
+        sRb, position = body_pose(self.hull, m, self.body)
         return Trajectory(m.t, position, Rotation.from_matrix(sRb).as_quat(), "ship")
 
 
@@ -71,16 +105,95 @@ def simulate_mission(config: ScenarioConfig,
     """Robot motion and all non-imaging sensors for a scenario (fast: no rendering).
 
     ``rngs`` are the streams of :func:`random_streams`; by default made from the config seed.
+    The events' faults (sonar blind, IMU dropouts, stuck depth) and the realism parts apply.
     """
     rngs = random_streams(config.seed) if rngs is None else rngs
-    hull = config.hull.build()
-    objects = build_objects(config.world, hull)
-    motion = simulate_motion(config, rngs["motion"])
-    wheels, failures = simulate_wheels(motion, config, rngs["wheels"])
-    imu = simulate_imu(motion, hull, config, rngs["imu"])
-    depth = simulate_depth(motion, hull, config, rngs["depth"])
-    frame_t = np.arange(0.0, motion.t[-1] + 1e-9, 1.0 / config.sonar.rate_hz)
-    return SimulatedMission(config, hull, objects, motion, wheels, failures, imu, depth, frame_t)
+    truth = realize(config, rngs)
+    hull = truth.config.hull.build()
+    motion = simulate_motion(truth.config, rngs["motion"], truth.skid, rngs["wheel_realism"])
+    realism = config.realism
+    contact = (body_contact(motion, truth, rngs["body"])
+               if any(realism.on(p) for p in ("wheels", "body", "hull")) else None)
+    body = contact if realism.on("body") or realism.on("hull") else None
+    errors, dropouts = encoder_errors(motion, truth, contact, config.robot.wheel_radius_m,
+                                      rngs["wheel_realism"])
+    duration = motion.duration_s
+    events = truth.config.events
+    events = events.model_copy(update={
+        "encoder_failures": [*events.encoder_failures, *dropouts],
+        "imu_dropouts": [*events.imu_dropouts,
+                         *imu_gap_windows(duration, config, rngs["timing"])],
+        "depth_stuck": [*events.depth_stuck,
+                        *stuck_windows(duration, config, rngs["depth_realism"])]})
+    truth = replace(truth, config=truth.config.model_copy(update={"events": events}))
+    wheels, failures = simulate_wheels(motion, truth.config, rngs["wheels"], errors)
+    imu = without_windows(simulate_imu(motion, hull, truth.config, rngs["imu"], body),
+                          events.imu_dropouts)
+    depth = simulate_depth(motion, hull, truth.config, rngs["depth"], body)
+    depth = with_stuck(DepthSeries(depth.t, depth.depth + depth_errors(
+        depth.t, depth.depth, config, rngs["depth_realism"])), events.depth_stuck)
+    ping_t, frame_t = frame_times(float(motion.t[-1]), truth, rngs["timing"])
+    return SimulatedMission(config, truth, hull, truth.objects, motion, wheels, failures, imu,
+                            depth, frame_t, ping_t, body)
+
+
+def sonar_renderer(mission: SimulatedMission, appearance: Appearance,
+                   rng: np.random.Generator) -> SonarRenderer:
+    """The mission's sonar as built (its true tilt, height, mount and heading on the robot),
+    blind in the windows of ``events.sonar_blind``."""
+    truth = mission.truth
+    return SonarRenderer(truth.config.sonar, mission.hull, mission.objects, appearance, rng=rng,
+                         mount_yaw_rad=truth.sonar_yaw_rad,
+                         blind=tuple((w.t_start_s, w.t_end_s)
+                                     for w in truth.config.events.sonar_blind))
+
+
+def write_mission(writer: RecordingWriter, mission: SimulatedMission) -> None:
+    """Everything of a mission but the frames into a recording: the sensor streams, the
+    nominal calibration and the design drawing (what a user has), and the truth in truth/."""
+    config, truth = mission.config, mission.truth
+    writer.write_wheels(mission.wheels)
+    writer.write_imu(mission.imu)
+    writer.write_depth(mission.depth)
+    writer.write_groundtruth(mission.groundtruth())
+    writer.write_hull(HullFile(hull=config.hull))
+    writer.write_objects(truth.map_objects)
+    writer.write_robot(RobotFile.from_config(config.robot, config.sensors))
+    ship = mission.ship_poses()
+    writer.write_truth_table("ship_poses.csv", {
+        "t": ship.t, "x": ship.position[:, 0], "y": ship.position[:, 1],
+        "z": ship.position[:, 2], "qx": ship.quat[:, 0], "qy": ship.quat[:, 1],
+        "qz": ship.quat[:, 2], "qw": ship.quat[:, 3]})
+    writer.write_truth_rows("slip.csv", ["t_start", "t_end", "robot_speed_factor"],
+                            [list(iv) for iv in slip_intervals(mission.motion)])
+    writer.write_truth_rows("encoder_failures.csv", ["sensor", "mode", "t_start", "t_end"],
+                            [[f["sensor"], f["mode"], f["t_start"], f["t_end"]]
+                             for f in mission.wheel_failures])
+    writer.write_truth_text("scenario.yaml", dump_yaml(config))
+    events = truth.config.events
+    faults = [[sensor, mode, w.t_start_s, w.t_end_s]
+              for sensor, mode, windows in (("sonar", "blind", events.sonar_blind),
+                                            ("imu", "dropout", events.imu_dropouts),
+                                            ("depth", "stuck", events.depth_stuck))
+              for w in windows]
+    if faults:
+        writer.write_truth_rows("faults.csv", ["sensor", "mode", "t_start", "t_end"], faults)
+    if config.realism.profile != "ideal":
+        writer.write_truth_text("realism.yaml", realism_report(mission))
+        writer.write_truth_table("pings.csv", {"t": mission.frame_t, "t_ping": mission.ping_t})
+
+
+def realism_report(mission: SimulatedMission) -> str:
+    """truth/realism.yaml: the parts simulated, the values drawn, and the true robot, sonar
+    and hull beside the nominal ones the recording's files hold."""
+    config, truth = mission.config, mission.truth
+    sections = {"parts": [p for p in REALISM_SOURCES if config.realism.on(p)],
+                "strength": config.realism.strength,
+                "drawn": {k: float(v) for k, v in truth.drawn.items()}}
+    for name in ("robot", "sonar", "hull"):
+        sections[name] = {"true": getattr(truth.config, name).model_dump(mode="json"),
+                          "nominal": getattr(config, name).model_dump(mode="json")}
+    return yaml.safe_dump(sections, sort_keys=False)
 
 
 def _identity(iterable: Iterable, total: int, label: str) -> Iterable:
@@ -96,34 +209,16 @@ def simulate_recording(config: ScenarioConfig, out: Path | str,
     appearance = Appearance(config.world, mission.hull, mission.objects,
                             path=(mission.motion.t, mission.motion.s, mission.motion.g),
                             rng=rngs["world"])
-    renderer = SonarRenderer(config.sonar, mission.hull, mission.objects, appearance,
-                             rng=rngs["sonar"])
+    renderer = sonar_renderer(mission, appearance, rngs["sonar"])
     geometry = config.sonar.geometry()
     visibility: list[list[object]] = []
     with RecordingWriter(out, geometry, config.sonar.rate_hz) as writer:
         for k in progress(range(len(m.t)), len(m.t), "render"):
             frame = renderer.render(m.s[k], m.g[k], m.yaw[k], m.t[k], rngs["sonar"])
-            writer.add_frame(m.t[k], frame.image)
-            visibility.append([k, f"{m.t[k]:.6f}", ";".join(frame.visible_ids)])
-        writer.write_wheels(mission.wheels)
-        writer.write_imu(mission.imu)
-        writer.write_depth(mission.depth)
-        writer.write_groundtruth(mission.groundtruth())
-        writer.write_hull(HullFile(hull=config.hull))
-        writer.write_objects(mission.objects)
-        writer.write_robot(RobotFile.from_config(config.robot, config.sensors))
-        ship = mission.ship_poses()
-        writer.write_truth_table("ship_poses.csv", {
-            "t": ship.t, "x": ship.position[:, 0], "y": ship.position[:, 1],
-            "z": ship.position[:, 2], "qx": ship.quat[:, 0], "qy": ship.quat[:, 1],
-            "qz": ship.quat[:, 2], "qw": ship.quat[:, 3]})
+            writer.add_frame(mission.frame_t[k], frame.image)
+            visibility.append([k, f"{mission.frame_t[k]:.6f}", ";".join(frame.visible_ids)])
+        write_mission(writer, mission)
         writer.write_truth_rows("visibility.csv", ["index", "t", "object_ids"], visibility)
-        writer.write_truth_rows("slip.csv", ["t_start", "t_end", "robot_speed_factor"],
-                                [list(iv) for iv in slip_intervals(mission.motion)])
-        writer.write_truth_rows("encoder_failures.csv", ["sensor", "mode", "t_start", "t_end"],
-                                [[f["sensor"], f["mode"], f["t_start"], f["t_end"]]
-                                 for f in mission.wheel_failures])
-        writer.write_truth_text("scenario.yaml", dump_yaml(config))
         writer.commit()
     distance = float(mission.motion.distance[-1])
     depth = mission.hull.depth(m.s, m.g)

@@ -9,6 +9,8 @@ Sensor sample times start at the first motion sample and are spaced 1 / rate_hz.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -17,6 +19,9 @@ from hullslam.config.schema import CreepConfig, ScenarioConfig
 from hullslam.hull.surface import Hull
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.robot import MotionTruth, gauss_markov
+
+if TYPE_CHECKING:  # the realism module builds on this one
+    from hullslam.sim.realism import BodyContact
 
 GRAVITY_MPS2 = 9.80665
 G_SHIP = np.array([0.0, 0.0, -GRAVITY_MPS2])  # gravity in the ship frame, m/s^2
@@ -40,8 +45,24 @@ def wheel_creep(n: int, dt_s: float, config: CreepConfig, rng: np.random.Generat
     return 0.01 * (constant[None, :] + walk)
 
 
+@dataclass(frozen=True)
+class EncoderErrors:
+    """Encoder errors beyond noise and creep (``realism``).
+
+    spin_mps: (N, 3) extra surface speed of the front, left and right wheels at the motion
+    samples (a wheel slipping alone, lifting off a weld). wheel_radius_m: the radius the
+    robot converts pulses with (its calibration), when it differs from the true one the
+    config's robot has. steer_offset_rad: the steering encoder's zero error (reading - truth).
+    """
+
+    spin_mps: np.ndarray | None = None
+    wheel_radius_m: float | None = None
+    steer_offset_rad: float = 0.0
+
+
 def simulate_wheels(
-    motion: MotionTruth, config: ScenarioConfig, rng: np.random.Generator
+    motion: MotionTruth, config: ScenarioConfig, rng: np.random.Generator,
+    errors: EncoderErrors | None = None,
 ) -> tuple[WheelSeries, list[dict[str, str | float]]]:
     """Wheel and steering encoder readings and the encoder failure intervals.
 
@@ -53,14 +74,19 @@ def simulate_wheels(
     ``steer_steps`` per turn, plus white noise ``steer_noise_deg``.
 
     Failures from ``events.encoder_failures`` over [t_start_s, t_end_s): ``stuck`` holds the
-    last value before the failure, ``zero`` reads 0, ``dropout`` reads NaN.
+    last value before the failure, ``zero`` reads 0, ``dropout`` reads NaN. ``errors`` adds
+    the wheels' extra spin (counted), the robot's own radius (pulses are counted on the true
+    wheel, converted with this one) and a steering zero offset.
 
     Returns:
         The series and the failures as dicts {sensor, mode, t_start, t_end} (s) for truth/.
     """
     wc = config.sensors.wheels
     t = sample_times(motion, wc.rate_hz)
+    errors = errors if errors is not None else EncoderErrors()
     pulse_m = 2.0 * math.pi * config.robot.wheel_radius_m / wc.pulses_per_rev
+    read_pulse_m = pulse_m if errors.wheel_radius_m is None else (
+        2.0 * math.pi * errors.wheel_radius_m / wc.pulses_per_rev)
     dt_truth = np.diff(motion.t)
     creep = wheel_creep(len(motion.t), float(dt_truth[0]) if len(dt_truth) else 1.0,
                         config.world.creep, rng)
@@ -68,12 +94,15 @@ def simulate_wheels(
     for i, name in enumerate(("v_front", "v_left", "v_right")):
         # Wheel speeds are held over each motion step: the turned distance is piecewise linear.
         turning = getattr(motion, name)[:-1] * (1.0 + creep[:-1, i])
+        if errors.spin_mps is not None:
+            turning = turning + errors.spin_mps[:-1, i]
         turned_m = np.concatenate([[0.0], np.cumsum(turning * dt_truth)])
         counts = np.floor(np.interp(t, motion.t, turned_m) / pulse_m)
-        speed = np.diff(counts, prepend=counts[0]) * pulse_m * wc.rate_hz
+        speed = np.diff(counts, prepend=counts[0]) * read_pulse_m * wc.rate_hz
         columns[name] = speed + rng.normal(0.0, wc.speed_noise_mps, len(t))
     step_rad = 2.0 * math.pi / wc.steer_steps
-    steer = np.round(np.interp(t, motion.t, motion.steer) / step_rad) * step_rad
+    steer = np.round((np.interp(t, motion.t, motion.steer) + errors.steer_offset_rad)
+                     / step_rad) * step_rad
     columns["steer"] = steer + rng.normal(0.0, math.radians(wc.steer_noise_deg), len(t))
 
     failures: list[dict[str, str | float]] = []
@@ -92,10 +121,20 @@ def simulate_wheels(
 
 
 # --- IMU -----------------------------------------------------------------------------------
+def body_pose(hull: Hull, motion: MotionTruth, body: BodyContact | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Ship-frame pose (sRb (N, 3, 3), origin (N, 3) m) of the body at the motion samples: on
+    the hull's surface, or lifted and tilted by what its wheels rest on (``body``)."""
+    if body is None:
+        return hull.pose(motion.s, motion.g, motion.yaw)
+    return body.pose(hull, motion)
+
+
 def simulate_imu(
-    motion: MotionTruth, hull: Hull, config: ScenarioConfig, rng: np.random.Generator
+    motion: MotionTruth, hull: Hull, config: ScenarioConfig, rng: np.random.Generator,
+    body: BodyContact | None = None,
 ) -> ImuSeries:
-    """IMU readings in the body frame from the true 3-D motion on the hull.
+    """IMU readings in the body frame from the true 3-D motion on the hull (see body_pose).
 
     gyro (rad/s): body angular velocity from the true attitude sRb(t) = ``hull.pose``, by
     central differences log(sRb[k-1]^T sRb[k+1]) / (2 dt) (crossing a bilge gives real roll and
@@ -124,7 +163,7 @@ def simulate_imu(
     t = sample_times(motion, ic.rate_hz)
     n = len(t)
     at = motion.at(t)
-    sRb, _ = hull.pose(at.s, at.g, at.yaw)
+    sRb, _ = body_pose(hull, at, body)
 
     # Angular velocity in the body frame.
     gyro = np.zeros((n, 3))
@@ -136,7 +175,7 @@ def simulate_imu(
         gyro[:] = log_so3(sRb[0].T @ sRb[1]) / (t[1] - t[0])
 
     # Acceleration of the body origin in the ship frame, from its sampled path.
-    p = hull.point(motion.s, motion.g)
+    p = hull.point(motion.s, motion.g) if body is None else body_pose(hull, motion, body)[1]
     a_ship = np.zeros((n, 3))
     if len(motion.t) >= 3:
         v_mid = np.diff(p, axis=0) / np.diff(motion.t)[:, None]
@@ -189,7 +228,8 @@ def _bias(n: int, dt_s: float, stability: float, tau_s: float,
 
 # --- depth ---------------------------------------------------------------------------------
 def simulate_depth(
-    motion: MotionTruth, hull: Hull, config: ScenarioConfig, rng: np.random.Generator
+    motion: MotionTruth, hull: Hull, config: ScenarioConfig, rng: np.random.Generator,
+    body: BodyContact | None = None,
 ) -> DepthSeries:
     """Depth (m, = -z in the ship frame) of the sensor at the body lever arm.
 
@@ -200,7 +240,7 @@ def simulate_depth(
     dc = config.sensors.depth
     t = sample_times(motion, dc.rate_hz)
     at = motion.at(t)
-    sRb, p = hull.pose(at.s, at.g, at.yaw)
+    sRb, p = body_pose(hull, at, body)
     lever_b = np.array([dc.lever_x_m, dc.lever_y_m, dc.lever_z_m])
     depth = -(p + sRb @ lever_b)[:, 2]
     pct_m = dc.full_scale_m / 100.0  # 1 % of the full scale, in m

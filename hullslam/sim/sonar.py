@@ -84,11 +84,17 @@ class SonarRenderer:
         seed, rng: the generator drawing the fixed per-instance defects (insonification,
             beam stripes) and, when ``render`` gets none, the per-frame speckle.
         range_oversampling: grid samples per range bin.
+        mount_yaw_rad: the head's heading on the robot (about body z, left +): a mounting
+            error, which sonar.yaml (no such field) takes to be 0.
+        blind: time windows (t_start_s, t_end_s) in which the sonar sees no hull, only its
+            noise floor and speckle (aerated water, a knocked head).
     """
 
     def __init__(self, sonar: SonarConfig, hull: Hull, objects: list[HullObject],
                  appearance: Appearance, seed: int | None = None,
-                 rng: np.random.Generator | None = None, range_oversampling: int = 2) -> None:
+                 rng: np.random.Generator | None = None, range_oversampling: int = 2,
+                 mount_yaw_rad: float = 0.0,
+                 blind: tuple[tuple[float, float], ...] = ()) -> None:
         if [o.id for o in objects] != [o.id for o in appearance.objects]:
             raise HullSlamError("SonarRenderer: objects differ from the appearance's objects")
         self.rng = rng if rng is not None else np.random.default_rng(
@@ -104,6 +110,11 @@ class SonarRenderer:
         t = np.deg2rad(sonar.tilt_deg)
         self.tilt = t
         self.bRs = np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]])
+        self.mount_yaw = float(mount_yaw_rad)
+        self.blind = tuple(blind)
+        if self.mount_yaw != 0.0:  # about body z, after the tilt: the plate hits are the same
+            c, sn = np.cos(self.mount_yaw), np.sin(self.mount_yaw)
+            self.bRs = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]]) @ self.bRs
         self.mount = np.array([sonar.mount_x_m, sonar.mount_y_m, sonar.height_m])
         self.ew = np.deg2rad(sonar.elevation_width_deg)
         self.p = sonar.grazing_exponent
@@ -284,6 +295,12 @@ class SonarRenderer:
         sRb, st = hull.pose(float(s_m), float(g_m), float(yaw_rad))
         sRs = (sRb @ self.bRs).astype(np.float32)
         t_son = (st + sRb @ self.mount).astype(np.float32)
+        if any(t0 <= t_s < t1 for t0, t1 in self.blind):
+            speckle = self._speckle(float(s_m), float(g_m), float(np.cos(yaw_rad)),
+                                    float(np.sin(yaw_rad)), rng)
+            nothing = np.zeros((self.nr, self.nb), np.float32)
+            return SonarRender(self._finish(nothing, speckle, sRs, t_son, float(st[2]),
+                                            float(t_s), rng, echoes=False), ())
         cy, sy = np.float32(np.cos(yaw_rad)), np.float32(np.sin(yaw_rad))
         s0, g0 = np.float32(s_m), np.float32(g_m)
         # Chart position of every sample: the grid is unrolled onto the chart at the pose.
@@ -452,6 +469,9 @@ class SonarRenderer:
             ds = max(s0 - m - fs, 0.0, fs - s1 - m)
             dg = max(g0 - m - fg, 0.0, fg - g1 - m)
             d_min = float(np.hypot(ds, dg))
+            if self.mount_yaw != 0.0:  # into the head's axes before its tilt
+                c, sn = np.cos(self.mount_yaw), np.sin(self.mount_yaw)
+                u, v = c * u + sn * v, c * v - sn * u
             x = np.cos(self.tilt) * u + np.sin(self.tilt) * self.h
             if np.all(x <= 0):
                 return None  # behind the sonar
@@ -647,14 +667,15 @@ class SonarRenderer:
         return (wl.strength * fade) * img
 
     def _finish(self, intensity: np.ndarray, speckle: np.ndarray, sRs: np.ndarray,
-                t_son: np.ndarray, z_robot: float, t: float, rng: np.random.Generator
-                ) -> np.ndarray:
-        """Beam blur, waterline, gain maps, noise, speckle, gain and quantisation."""
+                t_son: np.ndarray, z_robot: float, t: float, rng: np.random.Generator,
+                echoes: bool = True) -> np.ndarray:
+        """Beam blur, waterline, gain maps, noise, speckle, gain and quantisation; without
+        ``echoes`` (a blind sonar) no waterline either."""
         cfg = self.sonar
         if self.blur_sigma > 0.3:
             k = 2 * int(np.ceil(3 * self.blur_sigma)) + 1
             intensity = cv2.GaussianBlur(intensity, (k, 1), self.blur_sigma, sigmaY=0)
-        wave = self._waterline(sRs, t_son, -z_robot, t, rng)
+        wave = self._waterline(sRs, t_son, -z_robot, t, rng) if echoes else None
         if wave is not None:
             intensity += wave
         intensity *= self.gain_map
