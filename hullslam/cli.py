@@ -36,6 +36,14 @@ class _Group(click.Group):
             sys.exit(1)
 
 
+def _note_unfinished(out: Path) -> None:
+    """Say so when an earlier run into ``out`` was killed (its partial folder is removed)."""
+    from hullslam.io.atomic import unfinished
+
+    if (note := unfinished(out)) is not None:
+        click.echo(f"note: {note}", err=True)
+
+
 @click.group(cls=_Group)
 @click.version_option(__version__, prog_name="hullslam")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
@@ -62,6 +70,7 @@ def simulate(ctx: click.Context, scenario: Path, out: Path, seed: int | None,
     if seed is not None:
         overrides = (*overrides, f"seed={seed}")
     config = load_config(ScenarioConfig, scenario, overrides)
+    _note_unfinished(out)
     summary = simulate_recording(config, out, progress=_progress(ctx.obj["quiet"]))
     click.echo(f"wrote {out}: {summary}")
 
@@ -127,6 +136,7 @@ def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path |
     from hullslam.pipeline import run_odometry
 
     config = load_config(FrontendConfig, config_path, overrides)
+    _note_unfinished(out)
     summary = run_odometry(recording, out, config, progress=_progress(ctx.obj["quiet"]))
     click.echo(f"wrote {out}: {summary}")
 
@@ -147,6 +157,7 @@ def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, .
     from hullslam.pipeline import run_experiment
 
     config = load_config(ExperimentConfig, experiment, overrides)
+    _note_unfinished(out)
     summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
                              base_dir=experiment.parent)
     click.echo(f"wrote {out}: {summary}")

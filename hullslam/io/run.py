@@ -57,9 +57,11 @@ class RunWriter(AtomicFolder):
     def write_run_json(self, seed: int | None, timings_s: dict[str, float], **extra) -> None:
         """run.json: versions, host, seed, stage timings (s), the process's peak memory so far
         (MB, so call it last), the machine load the timings were measured under and ``extra``
-        fields."""
+        fields; ``recovered`` when an earlier run into the same folder had not finished."""
         info = {"hullslam": __version__, "git_commit": git_commit(),
                 "libraries": library_versions(), "python": platform.python_version(),
                 "host": platform.node(), "seed": seed, "stage_timings_s": timings_s,
                 "peak_memory_mb": round(peak_memory_mb(), 1), **machine_load(), **extra}
+        if self.recovered is not None:
+            info["recovered"] = self.recovered
         self.path("run.json").write_text(json.dumps(info, indent=1) + "\n")

@@ -296,8 +296,10 @@ class SonarRenderer:
         sRs = (sRb @ self.bRs).astype(np.float32)
         t_son = (st + sRb @ self.mount).astype(np.float32)
         if any(t0 <= t_s < t1 for t0, t1 in self.blind):
-            speckle = self._speckle(float(s_m), float(g_m), float(np.cos(yaw_rad)),
-                                    float(np.sin(yaw_rad)), rng)
+            # No echo: the noise is the receiver's, drawn anew (nothing fixed to the hull).
+            looks = self.sonar.speckle_looks
+            speckle = rng.standard_gamma(looks, size=(self.nr, self.nb),
+                                         dtype=np.float32) * np.float32(1.0 / looks)
             nothing = np.zeros((self.nr, self.nb), np.float32)
             return SonarRender(self._finish(nothing, speckle, sRs, t_son, float(st[2]),
                                             float(t_s), rng, echoes=False), ())
