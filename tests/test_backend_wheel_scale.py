@@ -108,9 +108,10 @@ def test_white_covariance_is_the_front_end_with_the_residual_floor(w_rad_s):
     """The back-end replaces the 6 % creep floor by the residual one: the result is what the
     front-end gives with floor_frac = floor_turn_frac = residual (straight: exactly; on an
     arc the chord is a little shorter than the distance, so a little more stays)."""
-    cfg = WheelScaleConfig()
-    full, white = WheelModel(), WheelModel(floor_frac=cfg.residual_floor_frac,
-                                           floor_turn_frac=cfg.residual_floor_frac)
+    cfg = WheelScaleConfig()  # (the sideways skid floor is left out: not the creep's)
+    full = WheelModel(floor_skid_frac=0.0)
+    white = WheelModel(floor_frac=cfg.residual_floor_frac,
+                       floor_turn_frac=cfg.residual_floor_frac, floor_skid_frac=0.0)
     r = rates(0.2, w_rad_s)
     odo = to_odometry(integrate(r, 0.0, 1.0, full), 0, 1, full)
     expect = to_odometry(integrate(r, 0.0, 1.0, white), 0, 1, white).cov

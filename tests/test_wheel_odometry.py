@@ -1,5 +1,6 @@
 """Wheel odometry preintegration: known arcs, covariance against Monte Carlo, dropout, slip."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -20,7 +21,8 @@ from hullslam.measurements import ImuSeries, WheelSeries
 from hullslam.sim.robot import tricycle_rates
 from hullslam.sim.scenario import simulate_mission
 
-MODEL = WheelModel(floor_frac=0.0, floor_yaw_rad_per_m=0.0, floor_turn_frac=0.0)
+MODEL = WheelModel(floor_frac=0.0, floor_yaw_rad_per_m=0.0, floor_turn_frac=0.0,
+                   floor_skid_frac=0.0)
 RATE_HZ = 20.0
 
 
@@ -50,18 +52,34 @@ def test_constant_steering_drives_the_tricycle_circle():
 def test_the_yaw_floor_grows_with_the_angle_turned():
     """Creep scales the measured turn like the distance: sigma = floor_turn_frac * |turn|."""
     w = constant_drive(0.15, math.radians(30.0), 10.0)
-    turning = WheelModel(floor_frac=0.0, floor_yaw_rad_per_m=0.0, floor_turn_frac=0.06)
+    turning = dataclasses.replace(MODEL, floor_turn_frac=0.06)
     plain = integrate(fuse_wheels(w, MODEL), 0.0, 10.0, MODEL)
     inc = integrate(fuse_wheels(w, turning), 0.0, 10.0, turning)
     assert inc.cov[2, 2] - plain.cov[2, 2] == pytest.approx((0.06 * abs(inc.yaw)) ** 2)
     np.testing.assert_allclose(inc.cov[:2, :2], plain.cov[:2, :2])
 
 
+def test_the_sideways_floor_grows_with_the_angle_turned():
+    """Skid while steering: sideways sigma = floor_skid_frac * arm_m * |turn|, in body 1."""
+    w = constant_drive(0.15, math.radians(30.0), 10.0)
+    skidding = dataclasses.replace(MODEL, floor_skid_frac=0.25)
+    plain = integrate(fuse_wheels(w, MODEL), 0.0, 10.0, MODEL)
+    inc = integrate(fuse_wheels(w, skidding), 0.0, 10.0, skidding)
+    extra = inc.cov - plain.cov
+    assert extra[1, 1] == pytest.approx((0.25 * MODEL.arm_m * abs(inc.yaw)) ** 2)
+    extra[1, 1] = 0.0
+    np.testing.assert_allclose(extra, 0.0, atol=1e-15)
+    straight = constant_drive(0.15, 0.0, 10.0)
+    np.testing.assert_allclose(integrate(fuse_wheels(straight, skidding), 0.0, 10.0,
+                                         skidding).cov,
+                               integrate(fuse_wheels(straight, MODEL), 0.0, 10.0, MODEL).cov)
+
+
 def test_propagated_covariance_matches_monte_carlo():
     rng = np.random.default_rng(3)
     v_front, steer, T, sigma, sigma_steer = 0.15, math.radians(15.0), 4.0, 0.01, 0.01
     model = WheelModel(speed_sigma_mps=sigma, steer_sigma_rad=sigma_steer, floor_frac=0.0,
-                       floor_yaw_rad_per_m=0.0, floor_turn_frac=0.0)
+                       floor_yaw_rad_per_m=0.0, floor_turn_frac=0.0, floor_skid_frac=0.0)
     samples = []
     for _ in range(1500):
         w = constant_drive(v_front, steer, T, rng, sigma, sigma_steer)
@@ -124,14 +142,22 @@ def test_odometry_on_a_simulated_turn_is_consistent_with_truth():
     truth = planar(m.s, m.g, m.yaw)
     odo = wheel_odometry(mission.wheels, kt, model)
     assert len(odo) == len(kt) - 1 and all(o.source == "wheels" for o in odo)
-    z = []
-    for o in odo:
-        err = inverse(inverse(truth[o.key1]) @ truth[o.key2]) @ o.b1Tb2
-        e = np.array([yaw_of(err), err[0, 3], err[1, 3]])  # (rz, tx, ty) in body 2
-        cov = o.cov[np.ix_([2, 3, 4], [2, 3, 4])]
-        z.append(e @ np.linalg.solve(cov, e))
-        np.testing.assert_allclose(np.linalg.eigvalsh(o.cov).min() > 0, True)
-    assert np.mean(z) < 3.0  # not over-confident (3 dof: chi2 mean 3)
+    def mean_nees(cov_factor: float) -> float:
+        z = []
+        for o in odo:
+            err = inverse(inverse(truth[o.key1]) @ truth[o.key2]) @ o.b1Tb2
+            e = np.array([yaw_of(err), err[0, 3], err[1, 3]])  # (rz, tx, ty) in body 2
+            cov = cov_factor * o.cov[np.ix_([2, 3, 4], [2, 3, 4])]
+            z.append(e @ np.linalg.solve(cov, e))
+        return float(np.mean(z))
+
+    assert all(np.linalg.eigvalsh(o.cov).min() > 0 for o in odo)
+    # Two-sided (3 dof: chi2 mean 3). The errors are mostly the creep, a bias of one sign that
+    # the 6 % floor (for consumers without the wheel-scale state) covers: measured 1.26. The
+    # same errors over a covariance 4x too large or too small fall outside the band.
+    honest = (0.9, 4.5)
+    assert honest[0] < mean_nees(1.0) < honest[1]
+    assert mean_nees(4.0) < honest[0] and mean_nees(0.25) > honest[1]
 
 
 def test_dead_reckoning_uses_the_minimum_wheel_speed_and_gyro_heading():

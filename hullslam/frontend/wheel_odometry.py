@@ -60,6 +60,12 @@ class WheelModel:
     sd 1 % each), so the rear-wheel yaw rate is off by ~sqrt(2) 1 % / track = 0.9 deg/m.
     floor_turn_frac: yaw sigma per radian turned: creep scales the measured turn as it scales
     the distance (a lawn-mower U-turn of 180 deg reads 10-15 deg long).
+    floor_skid_frac: sideways sigma, as a fraction of arm_m x the angle turned (= the distance
+    driven times the sine of the steering angle): while steering, the rear axle skids outwards
+    and the front wheel scrubs, which the tricycle's no-sideways-motion model does not hold;
+    its errors keep one sign through a turn. 0.25: in turns the wheels' sideways information
+    is no stronger than the sonar's (a few mm per pair), so the sonar decides it
+    (experiments/robustness).
     tilt_sigma_rad, normal_sigma_m: out-of-plane sigma floors (roll/pitch, z) of one step;
     tilt_per_m, normal_per_m: their growth per metre (bilge curvature).
     gap_speed_sigma_mps: speed sigma of a sample with too few readings (value held from the
@@ -73,6 +79,7 @@ class WheelModel:
     floor_frac: float = 0.06
     floor_yaw_rad_per_m: float = math.radians(1.0)
     floor_turn_frac: float = 0.06
+    floor_skid_frac: float = 0.25
     tilt_sigma_rad: float = 0.002
     tilt_per_m: float = 0.5
     normal_sigma_m: float = 0.002
@@ -277,7 +284,9 @@ def integrate(rates: BodyRates, t0_s: float, t1_s: float, model: WheelModel) -> 
         turned += abs(dyaw)
         n_down += bool(rates.inflated[k])
     yaw_floor2 = (model.floor_yaw_rad_per_m * dist) ** 2 + (model.floor_turn_frac * turned) ** 2
-    P = P + np.diag([(model.floor_frac * dist) ** 2, (model.floor_frac * dist) ** 2, yaw_floor2])
+    skid2 = (model.floor_skid_frac * model.arm_m * turned) ** 2
+    P = P + np.diag([(model.floor_frac * dist) ** 2, (model.floor_frac * dist) ** 2 + skid2,
+                     yaw_floor2])
     return PlanarIncrement(x, y, yaw, P, dist, n_down)
 
 
