@@ -63,18 +63,21 @@ from hullslam.sim.scenario import simulate_recording  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
-# name -> (scenario YAML, overrides): small pieces of the standard scenarios.
+CALIBRATION = HERE / "calibration"
+# name -> (scenario YAML, overrides). The calibration is fitted on the calibration scenes: a
+# hull, places and seeds (501-503) of their own, disjoint from every scene whose accuracy
+# any study reports (the thesis weld lines, the turn, the wheel slip, the 1 km lawn-mower,
+# their seeds); it is tried on the held-out quickstart (experiments/README.md lists both sets).
 SCENARIOS = {
     "quickstart": (REPO / "configs/scenarios/quickstart.yaml", []),
-    "turn_56deg": (REPO / "configs/scenarios/turn_56deg.yaml", []),
-    "weld_line_ds1_10m": (REPO / "configs/scenarios/weld_line_ds1.yaml", ["mission.length_m=10"]),
-    "bilge_lawnmower": (HERE / "bilge_lawnmower.yaml", []),
+    "calib_side_straight": (CALIBRATION / "side_straight.yaml", []),
+    "calib_side_turn": (CALIBRATION / "side_turn.yaml", []),
+    "calib_bilge_lawnmower": (CALIBRATION / "bilge_lawnmower.yaml", []),
 }
 # The same scene at twice the speed: does the per-pair error grow with the step length?
 # (In SCENARIOS each scene has one speed.) Measured, not used in the calibration.
 SPEED_CHECK = {
-    "weld_line_ds1_10m_fast": (REPO / "configs/scenarios/weld_line_ds1.yaml",
-                               ["mission.length_m=10", "mission.speed_mps=0.28"]),
+    "calib_side_straight_fast": (CALIBRATION / "side_straight.yaml", ["mission.speed_mps=0.28"]),
 }
 HELD_OUT = "quickstart"  # the calibration is fitted on the others and tried on this one
 # The sonar odometry's peak-shape covariance as it comes, the config's calibration (whose
