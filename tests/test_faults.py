@@ -66,6 +66,15 @@ def metric(run: Path, name: str) -> float:
     return json.loads((run / "metrics.json").read_text())[name]["value"]
 
 
+def test_sonar_fusion_with_creep_is_accurate(runs):
+    # The clean 8 m lane, sonar odometry and wheels with the default 6 +- 1 % creep, IMU,
+    # depth and hull: measured ATE 2.8 cm RMSE, the wheel scale estimated near the creep.
+    clean, _ = runs
+    assert metric(clean, "ate_rmse_m") < 0.05
+    assert metric(clean, "ebu_final_pct") < 1.5
+    assert 3.0 < metric(clean, "wheel_scale_est_final_pct") < 10.0
+
+
 def test_a_run_goes_on_through_the_faults_within_twice_the_clean_error(runs):
     clean, faulty = runs
     assert metric(faulty, "n_keyframes") == metric(clean, "n_keyframes")
