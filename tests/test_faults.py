@@ -15,12 +15,11 @@ import yaml
 
 from hullslam import HullSlamError
 from hullslam.config import load_config
-from hullslam.config.experiment import ExperimentConfig
 from hullslam.frontend.faults import fault_summary, sensor_faults, sonar_blind
 from hullslam.io.atomic import OWNER_FILE, AtomicFolder, partial_path, unfinished
 from hullslam.io.csvio import read_table
 from hullslam.io.recording import open_recording
-from hullslam.pipeline import run_experiment
+from hullslam.pipeline import ExperimentConfig, run_experiment
 
 # An 8 m lane at 0.25 m/s (about 37 s) with a 5 Hz, 128 x 256 sonar and the default wheel
 # creep; the faulty copy adds the faults one after another: an encoder stuck, the sonar

@@ -1,12 +1,13 @@
 """Back-end configs: a discriminated union on ``name`` (``backend: {name: isam2, ...}``).
 
 Every model is strict (unknown keys are errors) and bounded. ``make_backend`` in
-``hullslam.backend`` turns one of these into a running back-end.
+``hullslam.backend`` turns one of these into a running back-end; the experiment's
+``BackendConfig`` union of every registered back-end's model is in ``hullslam.pipeline.config``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -87,14 +88,16 @@ class ImuFactorConfig(StrictModel):
     gyro_noise_deg_s_rthz: white gyro noise density used for the preintegrated covariance.
     gyro_bias_deg_h: uncompensated gyro bias, added as a random-walk-like term per second
     (without the bias state; ``gyro_bias_state`` replaces it by its ``residual_deg_h``).
+    Both null (the default): the recording's sensor specification (robot.yaml
+    ``sensors.imu.gyro_noise_deg_s_rthz`` and ``gyro_bias_stability_deg_h``).
     gravity_sigma_deg: 1-sigma of the accelerometer-mean gravity direction per keyframe (covers
     the robot's own accelerations, bias and misalignment).
     max_dynamic_mps2: segments whose mean specific force differs from g by more than this are
     not used for the gravity direction (the robot is not quasi-static).
     """
 
-    gyro_noise_deg_s_rthz: float = Field(0.03, ge=0, le=10)
-    gyro_bias_deg_h: float = Field(18.0, ge=0, le=3600)
+    gyro_noise_deg_s_rthz: float | None = Field(None, ge=0, le=10)
+    gyro_bias_deg_h: float | None = Field(None, ge=0, le=3600)
     gravity_sigma_deg: float = Field(0.5, gt=0, le=30)
     max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
     gravity: bool = True  # use the gravity-direction factor (attitude) at all
@@ -108,13 +111,15 @@ class DepthBiasConfig(StrictModel):
     well below its white noise: the simulator draws one per mission, and the atmosphere moves
     ~1 hPa (1 cm of water) per hour. One constant is therefore the model, not a random walk.
     With ``estimate`` the DepthPrior sigma should be the white noise alone (the offset is no
-    longer folded into it). prior_m, sigma_m: prior on the offset (m), e.g. the sensor's total
-    error / 3 (the simulated sensor: 0.08 m).
+    longer folded into it). prior_m, sigma_m: prior on the offset (m); sigma_m null (the
+    default): the sensor's total error / 3 from the recording's specification (robot.yaml
+    ``sensors.depth``: total_error_fs_pct of full_scale_m, a 3-sigma bound; the default sensor:
+    0.08 m).
     """
 
     estimate: bool = True
     prior_m: float = Field(0.0, ge=-100, le=100)
-    sigma_m: float = Field(0.08, gt=0, le=100)
+    sigma_m: float | None = Field(None, gt=0, le=100)
 
 
 class WheelScaleConfig(StrictModel):
@@ -168,7 +173,17 @@ class WheelScaleConfig(StrictModel):
         return self
 
 
-class Isam2Config(StrictModel):
+class BackendConfigBase(StrictModel):
+    """What every back-end's config has (a plug-in's too): its registry ``name`` (a Literal,
+    the discriminator of the experiment's ``backend`` union) and the keyframe policy that picks
+    keyframes among the sonar frames when the sonar odometry does not (the back-ends of one
+    experiment share it)."""
+
+    name: str
+    keyframes: KeyframePolicy = KeyframePolicy()
+
+
+class Isam2Config(BackendConfigBase):
     """GTSAM iSAM2 (or, with ``batch: true``, Levenberg-Marquardt over the same factors)."""
 
     name: Literal["isam2"] = "isam2"
@@ -203,18 +218,16 @@ class Isam2Config(StrictModel):
     imu: ImuFactorConfig = ImuFactorConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
     wheel_scale: WheelScaleConfig = WheelScaleConfig()  # for the "wheels" odometry
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
-class OdometryOnlyConfig(StrictModel):
+class OdometryOnlyConfig(BackendConfigBase):
     """Chain the Odometry constraints of one source from the first pose prior."""
 
     name: Literal["odometry_only"] = "odometry_only"
     source: str = "wheels"
-    keyframes: KeyframePolicy = KeyframePolicy()
 
 
-class DeadReckoningConfig(StrictModel):
+class DeadReckoningConfig(BackendConfigBase):
     """The current system (thesis eq. 7-1): min of the three wheel speeds, gyro heading.
 
     Consumes the Odometry constraints of source "dead_reckoning" that
@@ -222,9 +235,3 @@ class DeadReckoningConfig(StrictModel):
     """
 
     name: Literal["dead_reckoning"] = "dead_reckoning"
-    keyframes: KeyframePolicy = KeyframePolicy()
-
-
-BackendConfig = Annotated[
-    Isam2Config | OdometryOnlyConfig | DeadReckoningConfig, Field(discriminator="name")
-]
