@@ -45,12 +45,15 @@ EXPERIMENT = {
 }
 
 
+SUMMARIES: dict[str, str] = {}  # run name -> what run_experiment returned
+
+
 def _run(root: Path, name: str, scenario: dict) -> Path:
     (root / f"{name}.yaml").write_text(yaml.safe_dump(scenario))
     (root / f"exp_{name}.yaml").write_text(yaml.safe_dump(
         {"name": name, "dataset": {"scenario": f"{name}.yaml"}, **EXPERIMENT}))
     config = load_config(ExperimentConfig, root / f"exp_{name}.yaml")
-    run_experiment(config, root / name, base_dir=root)
+    SUMMARIES[name] = run_experiment(config, root / name, base_dir=root)
     return root / name
 
 
@@ -110,9 +113,22 @@ def test_the_faults_are_found_with_their_times(runs):
     assert "imu.csv gap 20.0-25.0 s" in summary and fault_summary([]) == ""
 
 
+def test_the_run_says_what_failed_and_when(runs):
+    """run.json's sensor_faults and the summary line: the same faults, in time order."""
+    _, faulty = runs
+    expect = sorted(faults_of(faulty), key=lambda f: (f.t_start_s, f.stream))
+    assert json.loads((faulty / "run.json").read_text())["sensor_faults"] == [
+        str(f) for f in expect]
+    assert SUMMARIES["faulty"].endswith("; " + fault_summary(expect))
+    report = (faulty / "report.html").read_text()
+    assert "sensor fault: depth.csv: repeats one reading from 2" in report
+
+
 def test_a_clean_recording_has_no_faults(runs):
     clean, _ = runs
     assert faults_of(clean) == []
+    assert json.loads((clean / "run.json").read_text())["sensor_faults"] == []
+    assert "sensor fault" not in SUMMARIES["clean"]
 
 
 # --- killed runs ---------------------------------------------------------------------------

@@ -73,17 +73,40 @@ class Table:
 
 
 @dataclass(frozen=True)
+class SensorFault:
+    """One sensor fault of a mission: the stream (``wheels.csv: left encoder``), what
+    (``dropout``, ``stuck``, ``zero``, ``gap``, ``blind``), its time window in s and a detail
+    (samples, reasons). hullslam.frontend.faults finds them."""
+
+    stream: str
+    kind: str
+    t_start_s: float
+    t_end_s: float
+    detail: str = ""
+
+    def __str__(self) -> str:
+        what = {"dropout": "no readings (NaN)", "stuck": "repeats one reading",
+                "zero": "reads 0 while the robot moves", "gap": "no samples",
+                "blind": "every registration rejected"}[self.kind]
+        detail = f" ({self.detail})" if self.detail else ""
+        return (f"{self.stream}: {what} from {self.t_start_s:.2f} s to {self.t_end_s:.2f} s"
+                f"{detail}")
+
+
+@dataclass(frozen=True)
 class FrontendSummary:
     """What a front-end reports at the end of a run.
 
     metrics: scalars for metrics.json; tables: file name -> Table for the run folder
     (registrations.csv, loop_candidates.csv, ...); times_ms: label -> per-event times (ms) for
-    the timing histograms.
+    the timing histograms; faults: what it found wrong with its sensor (a blind sonar), for
+    run.json and the summary.
     """
 
     metrics: dict[str, Metric] = field(default_factory=dict)
     tables: dict[str, Table] = field(default_factory=dict)
     times_ms: dict[str, np.ndarray] = field(default_factory=dict)
+    faults: tuple[SensorFault, ...] = ()
 
 
 class EstimateView(Protocol):

@@ -14,11 +14,10 @@ bridges them with the other sources); these checks say so, one line each, with t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from hullslam.frontend.sonar_odometry import SonarOdometryResult
+from hullslam.frontend.base import SensorFault
 from hullslam.io.recording import Recording
 
 GAP_FACTOR = 5.0  # a gap: a sample interval this many times the median one
@@ -26,26 +25,6 @@ STUCK_S = 1.0  # an encoder or depth reading repeated this long is stuck
 MOVING_MPS = 0.02  # the wheels read motion when their median speed is above this
 BLIND_S = 2.0  # registrations all rejected this long: the sonar saw nothing usable
 ENCODERS = {"front": "v_front", "left": "v_left", "right": "v_right", "steer": "steer"}
-
-
-@dataclass(frozen=True)
-class SensorFault:
-    """One fault: the stream (``wheels.csv: left``), what (``dropout``, ``stuck``, ``zero``,
-    ``gap``, ``blind``), its time window in s and a detail (samples, reasons)."""
-
-    stream: str
-    kind: str
-    t_start_s: float
-    t_end_s: float
-    detail: str = ""
-
-    def __str__(self) -> str:
-        what = {"dropout": "no readings (NaN)", "stuck": "repeats one reading",
-                "zero": "reads 0 while the robot moves", "gap": "no samples",
-                "blind": "every registration rejected"}[self.kind]
-        detail = f" ({self.detail})" if self.detail else ""
-        return (f"{self.stream}: {what} from {self.t_start_s:.2f} s to {self.t_end_s:.2f} s"
-                f"{detail}")
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -76,10 +55,9 @@ def _gaps(stream: str, t: np.ndarray) -> list[SensorFault]:
             for i in np.flatnonzero(dt > limit)]
 
 
-def sensor_faults(rec: Recording, sonar: SonarOdometryResult | None = None
-                  ) -> list[SensorFault]:
-    """The faults in a recording's streams (and its sonar odometry, when given), by stream
-    then time."""
+def sensor_faults(rec: Recording) -> list[SensorFault]:
+    """The faults in a recording's sensor streams, by stream then time (the sonar odometry
+    reports a blind sonar itself: ``sonar_blind``)."""
     faults: list[SensorFault] = []
     if (w := rec.wheels) is not None:
         speeds = np.column_stack([w.v_front, w.v_left, w.v_right])
@@ -112,8 +90,6 @@ def sensor_faults(rec: Recording, sonar: SonarOdometryResult | None = None
             faults.append(SensorFault("depth.csv", "stuck", float(d.t[a - 1]), float(d.t[b - 1]),
                                       f"{b - a + 1} samples of {d.depth[a]:.3f} m"))
     faults += _gaps("frames.csv", rec.frame_t)
-    if sonar is not None:
-        faults += sonar_blind(sonar.t1, sonar.t2, sonar.accepted, sonar.reason)
     return faults
 
 

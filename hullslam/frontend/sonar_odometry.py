@@ -20,6 +20,7 @@ from hullslam.config.frontend import SonarOdometryConfig, psr_threshold
 from hullslam.config.schema import SensorsConfig
 from hullslam.constraints import Constraint, Keyframe, Odometry, planar_covariance
 from hullslam.frontend.base import FrontendContext, FrontendSummary, Table
+from hullslam.frontend.faults import sonar_blind
 from hullslam.frontend.history import SensorHistory
 from hullslam.frontend.registration import Preset, ThesisPreset, get_preset, register_sonar
 from hullslam.geometry import se3
@@ -409,7 +410,8 @@ class SonarFrontend:
         metrics = {"sonar_accepted_pct": Metric(float(100.0 * np.mean(r.accepted))
                                                 if len(r.accepted) else None, "%")}
         return FrontendSummary(metrics, {"registrations.csv": registration_table(r)},
-                               {"sonar registration": r.time_ms})
+                               {"sonar registration": r.time_ms},
+                               tuple(sonar_blind(r.t1, r.t2, r.accepted, r.reason)))
 
 
 def run_sonar_odometry(rec: Recording, cfg: SonarOdometryConfig,

@@ -21,6 +21,8 @@ from hullslam.evaluation.metrics import (
     write_metrics,
 )
 from hullslam.frontend import FrontendSummary
+from hullslam.frontend.base import SensorFault
+from hullslam.frontend.faults import sensor_faults
 from hullslam.geometry import se3
 from hullslam.hull.surface import Hull
 from hullslam.io.csvio import write_rows
@@ -93,13 +95,15 @@ def experiment_metrics(est: Trajectory, gt: Trajectory | None, est_wTb: np.ndarr
 def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[str, ...],
                       summaries: Sequence[FrontendSummary], update_ms: np.ndarray,
                       dataset: Dataset, saved: ExperimentConfig, title: str,
-                      notes: Sequence[str], timings_s: dict[str, float]) -> BackendResult:
+                      notes: Sequence[str], timings_s: dict[str, float],
+                      faults: Sequence[SensorFault] = ()) -> BackendResult:
     """Evaluate a finished back-end in the plate frame and write its run folder.
 
     used: the sources it took (for run.json and the report); summaries: what those front-ends
     report (metrics, tables such as registrations.csv, event times); update_ms: its update
     time per keyframe; saved: its config.yaml; timings_s: the stages' times for run.json, to
-    which the evaluation's is added.
+    which the evaluation's is added; faults: the mission's sensor faults (``mission_faults``),
+    for run.json's ``sensor_faults``, the report's notes and the summary line.
     """
     t0 = time.perf_counter()
     est = backend.estimate()
@@ -141,12 +145,22 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
         times, run.path("plots/timing.png"),
         note=f"load average {load['load_average_1min']} on {load['cpu_count']} CPUs"))
     write_report(run.path("report.html"), title, metrics, plots,
-                 (f"sources: {', '.join(used)}", *notes))
+                 (f"sources: {', '.join(used)}", *notes,
+                  *(f"sensor fault: {f}" for f in faults)))
     timings_s = {**timings_s, "evaluation": time.perf_counter() - t0}
     run.write_run_json(seed=dataset.seed, timings_s=timings_s, recording=dataset.where,
                        sources=list(used), notes=list(notes),
+                       sensor_faults=[str(f) for f in faults],
                        backend_warnings=[str(w) for w in warnings[:200]])
     return BackendResult(label, saved.backend.name, used, metrics, len(warnings), timings_s)
+
+
+def mission_faults(dataset: Dataset, summaries: Iterable[FrontendSummary]
+                   ) -> list[SensorFault]:
+    """The sensor faults of a run's mission, in time order: those in the recording's streams
+    and those its front-ends found (a blind sonar)."""
+    found = [*sensor_faults(dataset.recording), *(f for s in summaries for f in s.faults)]
+    return sorted(found, key=lambda f: (f.t_start_s, f.stream))
 
 
 def summary_line(r: BackendResult, n_keyframes: int) -> str:

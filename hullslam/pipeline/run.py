@@ -21,6 +21,8 @@ from hullslam.evaluation.compare import compare_runs
 from hullslam.evaluation.metrics import write_metrics
 from hullslam.evaluation.odometry import odometry_metrics
 from hullslam.frontend import FRONTENDS, Frontend
+from hullslam.frontend.base import SensorFault
+from hullslam.frontend.faults import fault_summary
 from hullslam.frontend.sonar_odometry import registration_table, run_sonar_odometry
 from hullslam.frontend.wheel_odometry import WheelKeyframes, WheelModel
 from hullslam.io.csvio import write_rows
@@ -38,7 +40,13 @@ from hullslam.pipeline.loop import (
     no_progress,
     run_backends,
 )
-from hullslam.pipeline.output import BackendResult, summary_line, write_backend_run, write_report
+from hullslam.pipeline.output import (
+    BackendResult,
+    mission_faults,
+    summary_line,
+    write_backend_run,
+    write_report,
+)
 from hullslam.trajectory import write_tum
 from hullslam.types import Metric
 from hullslam.viz.compare import write_comparison
@@ -135,13 +143,15 @@ def run_experiment(config: ExperimentConfig, out: Path | str,
         n = run_backends(events, runs, dataset.start_prior)
         timings["loop"] = time.perf_counter() - t0
         summaries = {name: fe.summary() for name, fe in shared.items()}
+        faults = mission_faults(dataset, summaries.values())
         if not config.backends:
             m, r = members[0], runs[0]
             result = _write(run, m, r, taken[m.label], summaries, dataset, config,
                             f"{config.name}: {m.config.backend.name} on "
-                            f"{dataset.recording.path.name}", [*notes, *run_notes[0]], timings)
+                            f"{dataset.recording.path.name}", [*notes, *run_notes[0]], timings,
+                            faults)
             run.commit()
-            return summary_line(result, n)
+            return summary_line(result, n) + _faults_clause(faults)
 
         ds = config.dataset
         where = ds.scenario.name if ds.scenario is not None else ds.recording.name
@@ -158,7 +168,7 @@ def run_experiment(config: ExperimentConfig, out: Path | str,
                     f"{config.name}: {m.label} on {where}",
                     [*notes, *extra, f"one of {len(members)} back-ends of experiment "
                      f"'{config.name}': they share the keyframes ({keyframes}) and the "
-                     "constraint stream"], timings))
+                     "constraint stream"], timings, faults))
                 child.commit()
             timings |= {f"{m.label}/{k}": results[-1].timings_s[k]
                         for k in ("backend", "evaluation")}
@@ -169,15 +179,24 @@ def run_experiment(config: ExperimentConfig, out: Path | str,
         timings["comparison"] = time.perf_counter() - t0
         run.path("config.yaml").write_text(dump_yaml(config))
         run.write_run_json(seed=dataset.seed, timings_s=timings, recording=dataset.where,
-                           sources=list(shared), notes=notes, runs=[m.label for m in members])
+                           sources=list(shared), notes=notes,
+                           sensor_faults=[str(f) for f in faults],
+                           runs=[m.label for m in members])
         run.commit()
-    return "\n".join([f"{len(members)} back-ends on {n} keyframes, comparison in report.html",
+    return "\n".join([f"{len(members)} back-ends on {n} keyframes, comparison in report.html"
+                      + _faults_clause(faults),
                       *(f"  runs/{r.label}: {summary_line(r, n)}" for r in results)])
+
+
+def _faults_clause(faults: list[SensorFault]) -> str:
+    """The summary's clause on the mission's sensor faults ("" without any)."""
+    return f"; {fault_summary(faults)}" if faults else ""
 
 
 def _write(run: RunWriter, member: src.Member, r: BackendRun, taken: tuple[str, ...],
            summaries: dict, dataset: Dataset, saved: ExperimentConfig, title: str,
-           notes: list[str], timings: dict[str, float]) -> BackendResult:
+           notes: list[str], timings: dict[str, float], faults: list[SensorFault]
+           ) -> BackendResult:
     """One back-end's run folder; ``timings``: the shared stages, of which it lists the
     front-ends it took, then its own back-end and stage times."""
     used = tuple(n for n in taken if n not in member.own) + tuple(sorted(member.own))
@@ -188,7 +207,8 @@ def _write(run: RunWriter, member: src.Member, r: BackendRun, taken: tuple[str, 
     return write_backend_run(run, r.label, r.backend, used,
                              [summaries[n] for n in taken if n in summaries] +
                              [s.summary() for s in r.stages.values()],
-                             np.asarray(r.update_ms), dataset, saved, title, notes, own_timings)
+                             np.asarray(r.update_ms), dataset, saved, title, notes, own_timings,
+                             faults)
 
 
 def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,
