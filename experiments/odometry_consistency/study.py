@@ -31,10 +31,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (experiments may plot; the library may not)
 import numpy as np  # noqa: E402
 
-from hullslam import pipeline  # noqa: E402
+from hullslam.backend import make_backend  # noqa: E402
 from hullslam.config.base import load_config  # noqa: E402
-from hullslam.config.experiment import DatasetConfig, ExperimentConfig  # noqa: E402
-from hullslam.config.frontend import FrontendConfig  # noqa: E402
 from hullslam.config.schema import ScenarioConfig  # noqa: E402
 from hullslam.evaluation.consistency import (  # noqa: E402
     AXES,
@@ -50,6 +48,8 @@ from hullslam.evaluation.consistency import (  # noqa: E402
     planar_errors,
     window_scale,
 )
+from hullslam.frontend import FRONTENDS  # noqa: E402
+from hullslam.frontend.base import KeyframeEvent  # noqa: E402
 from hullslam.frontend.registration import get_preset  # noqa: E402
 from hullslam.frontend.sonar_odometry import run_sonar_odometry  # noqa: E402
 from hullslam.frontend.wheel_odometry import (  # noqa: E402
@@ -59,6 +59,18 @@ from hullslam.frontend.wheel_odometry import (  # noqa: E402
 )
 from hullslam.io.recording import RobotFile, open_recording  # noqa: E402
 from hullslam.io.run import RunWriter, machine_load  # noqa: E402
+from hullslam.pipeline import (  # noqa: E402
+    BackendRun,
+    DatasetConfig,
+    ExperimentConfig,
+    FrontendConfig,
+    keyframe_events,
+    keyframer,
+    open_dataset,
+    run_backends,
+    sources,
+    write_backend_run,
+)
 from hullslam.sim.scenario import simulate_recording  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -279,9 +291,10 @@ def figures(errors: dict, data: dict, calibrations: dict[str, Calibration]) -> N
 
 def effect(work: Path, calibrations: dict[str, Calibration]) -> dict:
     """quickstart_compare's back-ends on the quickstart recording with the stated and the
-    calibrated covariances: front-ends and back-ends exactly as ``hullslam run`` (the
-    pipeline's own stages), the calibration applied to the shared constraint stream. Run
-    with the experiment's sonar odometry and again with ``rotation: gyro`` ("gyro_" runs)."""
+    calibrated covariances: the pipeline's front-ends, keyframes and back-ends as ``hullslam
+    run`` makes them (hullslam.pipeline's staged API), the keyframe events recorded once and
+    replayed with the calibration applied to their sonar / wheel constraints. Run with the
+    experiment's sonar odometry and again with ``rotation: gyro`` ("gyro_" runs)."""
     base = load_config(ExperimentConfig, EXPERIMENT)
     sonar = base.frontend.sonar_odometry.model_copy(update=UNCALIBRATED)
     base = base.model_copy(update={
@@ -293,52 +306,62 @@ def effect(work: Path, calibrations: dict[str, Calibration]) -> dict:
     root = work / "effect"
     for prefix, config in (("", base), ("gyro_", base.model_copy(
             update={"frontend": gyro_frontend}))):
-        members = pipeline._members(config)
-        shared, use = pipeline._front_ends(config, members, None,
-                                           str(work / f"rec_{HELD_OUT}"),
-                                           lambda it, total, label: it)
-        made = shared.made
+        members = sources.members(config)
+        dataset = open_dataset(config.dataset, config.sources, config.seed)
+        use, notes = sources.available(dataset.kinds, dataset.where, members)
+        taken = {m.label: tuple(n for n in FRONTENDS if m.takes(n, use)) for m in members}
+        shared = {n: FRONTENDS[n].create(
+            None if FRONTENDS[n].config_key is None else
+            getattr(config.frontend, FRONTENDS[n].config_key),
+            dataset.frontend_context(config.sources))
+            for n in FRONTENDS if any(n in t for t in taken.values())}
+        if any(FRONTENDS[n].per_backend for n in shared):
+            raise SystemExit(f"{EXPERIMENT}: a per-back-end stage reads the estimate; its "
+                             "events cannot be replayed")
+        events = list(keyframe_events(dataset.recording, shared,
+                                      keyframer(config, dataset, "sonar" in shared)))
+        summaries = {n: fe.summary() for n, fe in shared.items()}
         sonar_cal = calibrations["sonar_gyro" if prefix else "sonar"]
+        # variant -> {source: calibration applied to its constraints}
         variants = {
             "stated": {},
-            "sonar_cal": {"sonar": calibrate_constraints(made["sonar"], sonar_cal)},
-            "sonar_cal_wheels_growth": {
-                "sonar": calibrate_constraints(made["sonar"], sonar_cal),
-                "wheels": calibrate_constraints(made["wheels"], calibrations["wheels_growth"])},
+            "sonar_cal": {"sonar": sonar_cal},
+            "sonar_cal_wheels_growth": {"sonar": sonar_cal,
+                                        "wheels": calibrations["wheels_growth"]},
+            "sonar_cal_wheels_recommended": {"sonar": sonar_cal,
+                                             "wheels": calibrations["wheels_recommended"]},
         }
-        variants["sonar_cal_wheels_recommended"] = {
-            "sonar": calibrate_constraints(made["sonar"], sonar_cal),
-            "wheels": calibrate_constraints(made["wheels"], calibrations["wheels_recommended"])}
         if not prefix:
             variants |= {
-                "wheels_cal": {"wheels": calibrate_constraints(made["wheels"],
-                                                               calibrations["wheels"])},
-                "both_cal": {"sonar": calibrate_constraints(made["sonar"], sonar_cal),
-                             "wheels": calibrate_constraints(made["wheels"],
-                                                             calibrations["wheels"])},
-                "sonar_scale_only": {"sonar": calibrate_constraints(
-                    made["sonar"], calibrations["sonar_scale_only"])},
-                "wheels_growth": {"wheels": calibrate_constraints(
-                    made["wheels"], calibrations["wheels_growth"])},
+                "wheels_cal": {"wheels": calibrations["wheels"]},
+                "both_cal": {"sonar": sonar_cal, "wheels": calibrations["wheels"]},
+                "sonar_scale_only": {"sonar": calibrations["sonar_scale_only"]},
+                "wheels_growth": {"wheels": calibrations["wheels_growth"]},
             }
-        for variant, replaced in variants.items():
-            variant_shared = dataclasses.replace(shared, made={**made, **replaced})
-            for m in members:
+        for variant, cal in variants.items():
+            replayed = [KeyframeEvent(e.keyframe, e.frame, {
+                n: calibrate_constraints(cs, cal[n]) if n in cal and cs else cs
+                for n, cs in e.made.items()}) for e in events]
+            for i, m in enumerate(members):
                 # Only isam2 weighs covariances; with the gyro heading only the sonar changes.
                 if variant != "stated" and m.config.backend.name != "isam2":
                     continue
-                if prefix and "sonar" not in pipeline._sources_of(m, shared, use):
+                if prefix and "sonar" not in taken[m.label]:
                     continue
                 key = f"{prefix}{variant}/{m.label}"
                 out = root / key
                 if not out.exists():
+                    rng = np.random.default_rng(np.random.SeedSequence([m.config.seed or 0, i]))
+                    run = BackendRun(m.label, make_backend(m.config.backend,
+                                                           dataset.backend_context(rng)),
+                                     taken[m.label])
+                    run_backends(replayed, [run], dataset.start_prior)
                     with RunWriter(out) as child:
-                        pipeline._run_backend(m, variant_shared,
-                                              pipeline._sources_of(m, variant_shared, use),
-                                              child, m.config,
-                                              f"odometry_consistency {key}",
-                                              lambda it, total, label: it,
-                                              (f"covariances: {prefix}{variant}",))
+                        write_backend_run(child, m.label, run.backend, taken[m.label],
+                                          [summaries[n] for n in taken[m.label]],
+                                          np.asarray(run.update_ms), dataset, m.config,
+                                          f"odometry_consistency {key}",
+                                          [*notes, f"covariances: {prefix}{variant}"], {})
                         child.commit()
                 results[key] = json.loads((out / "metrics.json").read_text())
     return results
