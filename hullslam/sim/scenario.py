@@ -32,7 +32,14 @@ from hullslam.sim.realism import (
     without_windows,
 )
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
-from hullslam.sim.sensors import body_pose, simulate_depth, simulate_imu, simulate_wheels
+from hullslam.sim.sensors import (
+    body_pose,
+    depth_offset,
+    mission_creep,
+    simulate_depth,
+    simulate_imu,
+    simulate_wheels,
+)
 from hullslam.sim.sonar import SonarRenderer
 from hullslam.trajectory import Trajectory, planar_quat
 
@@ -73,6 +80,8 @@ class SimulatedMission:
     depth: DepthSeries
     frame_t: np.ndarray  # (K,) s, the sonar frames' time stamps (frames.csv)
     ping_t: np.ndarray  # (K,) s, when those frames were pinged (what their images show)
+    creep: np.ndarray  # (len(motion.t), 3) the wheels' creep (front, left, right), fraction
+    depth_offset_m: float  # the depth sensor's constant offset, reading - true depth
     body: BodyContact | None = None
 
     @property
@@ -127,15 +136,17 @@ def simulate_mission(config: ScenarioConfig,
         "depth_stuck": [*events.depth_stuck,
                         *stuck_windows(duration, config, rngs["depth_realism"])]})
     truth = replace(truth, config=truth.config.model_copy(update={"events": events}))
-    wheels, failures = simulate_wheels(motion, truth.config, rngs["wheels"], errors)
+    creep = mission_creep(motion, truth.config, rngs["wheels"])
+    wheels, failures = simulate_wheels(motion, truth.config, rngs["wheels"], errors, creep)
     imu = without_windows(simulate_imu(motion, hull, truth.config, rngs["imu"], body),
                           events.imu_dropouts)
-    depth = simulate_depth(motion, hull, truth.config, rngs["depth"], body)
+    offset = depth_offset(truth.config, rngs["depth"])
+    depth = simulate_depth(motion, hull, truth.config, rngs["depth"], body, offset)
     depth = with_stuck(DepthSeries(depth.t, depth.depth + depth_errors(
         depth.t, depth.depth, config, rngs["depth_realism"])), events.depth_stuck)
     ping_t, frame_t = frame_times(float(motion.t[-1]), truth, rngs["timing"])
     return SimulatedMission(config, truth, hull, truth.objects, motion, wheels, failures, imu,
-                            depth, frame_t, ping_t, body)
+                            depth, frame_t, ping_t, creep, offset, body)
 
 
 def sonar_renderer(mission: SimulatedMission, appearance: Appearance,
@@ -170,6 +181,14 @@ def write_mission(writer: RecordingWriter, mission: SimulatedMission) -> None:
     writer.write_truth_rows("encoder_failures.csv", ["sensor", "mode", "t_start", "t_end"],
                             [[f["sensor"], f["mode"], f["t_start"], f["t_end"]]
                              for f in mission.wheel_failures])
+    m = mission.frame_motion
+    creep_pct = 100.0 * np.column_stack([np.interp(m.t, mission.motion.t, c)
+                                         for c in mission.creep.T])
+    writer.write_truth_table("wheel_creep.csv", {
+        "t": mission.frame_t, "front_pct": creep_pct[:, 0], "left_pct": creep_pct[:, 1],
+        "right_pct": creep_pct[:, 2]})
+    writer.write_truth_text("sensor_errors.yaml", yaml.safe_dump(
+        {"depth_offset_m": mission.depth_offset_m}))
     writer.write_truth_text("scenario.yaml", dump_yaml(config))
     events = truth.config.events
     faults = [[sensor, mode, w.t_start_s, w.t_end_s]
