@@ -1,5 +1,6 @@
 """Sonar odometry: the lever-arm geometry, a simulated run against truth, foreign recordings."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -9,6 +10,7 @@ from click.testing import CliRunner
 
 from hullslam.cli import main
 from hullslam.config.frontend import SonarOdometryConfig
+from hullslam.evaluation.consistency import nees, planar_errors
 from hullslam.frontend.sonar_odometry import (
     body_motion,
     calibrated_covariance,
@@ -269,3 +271,22 @@ def test_calibrated_covariance_scales_and_floors():
     assert out[0, 1] == pytest.approx(4 * 1e-6)
     assert out[1, 2] == pytest.approx(6 * 2e-7)  # sqrt(4) * sqrt(9)
     assert out[2, 2] == pytest.approx(9 * 1e-6)
+
+
+def test_the_covariance_is_honest_two_sided(straight_run):
+    """The sonar constraints' NEES against truth on the simulated lane (not a calibration
+    scene: experiments/README.md) lies in a band around 3 (3 dof) that the same errors over a
+    covariance 4x too large or too small leave."""
+    rec = open_recording(straight_run.parent / "rec")
+    result = run_sonar_odometry(rec, SonarOdometryConfig())
+    errors = planar_errors(list(result.constraints),
+                           rec.groundtruth.at(np.asarray(result.trajectory.t)))
+
+    def mean_nees(cov_factor: float) -> float:
+        return float(np.mean(nees(dataclasses.replace(errors, cov=cov_factor * errors.cov))))
+
+    # 43 pairs (1 sigma of the mean NEES of honest errors: sqrt(6 / 43) = 0.37); measured
+    # 1.97 with the default calibration: on the conservative side, as on the calibration set.
+    honest = (1.0, 6.0)
+    assert honest[0] < mean_nees(1.0) < honest[1]
+    assert mean_nees(4.0) < honest[0] and mean_nees(0.25) > honest[1]
