@@ -25,7 +25,8 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-BACKENDS = ("isam2", "sonar_only", "wheels_only", "dead_reckoning")
+BACKENDS = ("isam2", "isam2_const_scale", "sonar_only", "wheels_only", "dead_reckoning")
+FUSED = ("isam2", "isam2_const_scale")  # the default iSAM2 and one wheel scale per mission
 SINGLE = ("sonar_only", "wheels_only")  # the single sources the fused estimate must beat
 PARTS = ("wheels", "body", "hull", "depth", "timing", "calibration", "all")
 GOAL = 0.8  # fused ATE at most this times the best single source's
@@ -58,8 +59,9 @@ def load(sweep: Path) -> dict[tuple[str, str, float], list[dict[str, dict[str, f
     return out
 
 
-def ratio(seed: dict[str, dict[str, float]]) -> float:
-    return seed["isam2"]["ate_cm"] / min(seed[b]["ate_cm"] for b in SINGLE)
+def ratio(seed: dict[str, dict[str, float]], fused: str = "isam2") -> float:
+    """A seed's fused ATE over the best single source's."""
+    return seed[fused]["ate_cm"] / min(seed[b]["ate_cm"] for b in SINGLE)
 
 
 def tables(data: dict) -> str:
@@ -71,50 +73,56 @@ def tables(data: dict) -> str:
     for scene in sorted({k[0] for k in data}):
         lines += [f"### {scene}", "",
                   "| realism | strength | seeds | " + " | ".join(
-                      f"{b} ATE cm" for b in BACKENDS) + " | isam2 EBU % | dead reckoning "
-                  "EBU % | fused / best single: mean, worst | goal |",
-                  "|" + " --- |" * (len(BACKENDS) + 7)]
+                      f"{b} ATE cm" for b in BACKENDS) + " | " + " | ".join(
+                      f"{b} EBU %" for b in BACKENDS) + " | " + " | ".join(
+                      f"{b} / best single: mean, worst" for b in FUSED) + " | goal (isam2) |",
+                  "|" + " --- |" * (3 + 2 * len(BACKENDS) + len(FUSED) + 1)]
         keys = sorted((k for k in data if k[0] == scene),
                       key=lambda k: (k[2] > 0, PARTS.index(k[1]) if k[1] in PARTS else 99, k[2]))
         for key in keys:
             seeds = data[key]
-            r = [ratio(s) for s in seeds]
+            r = {f: [ratio(s, f) for s in seeds] for f in FUSED}
             lines.append(
-                f"| {key[1]} | {key[2]:g} | {len(seeds)} | " + " | ".join(
-                    ms([s[b]["ate_cm"] for s in seeds]) for b in BACKENDS)
-                + f" | {ms([s['isam2']['ebu_pct'] for s in seeds], 2)} | "
-                f"{ms([s['dead_reckoning']['ebu_pct'] for s in seeds], 2)} | "
-                f"{np.mean(r):.2f}, {max(r):.2f} | {'met' if max(r) <= GOAL else 'NOT met'} |")
+                f"| {key[1]} | {key[2]:g} | {len(seeds)} | "
+                + " | ".join(ms([s[b]["ate_cm"] for s in seeds]) for b in BACKENDS) + " | "
+                + " | ".join(ms([s[b]["ebu_pct"] for s in seeds], 2) for b in BACKENDS) + " | "
+                + " | ".join(f"{np.mean(r[f]):.2f}, {max(r[f]):.2f}" for f in FUSED)
+                + f" | {'met' if max(r['isam2']) <= GOAL else 'NOT met'} |")
         lines.append("")
     return "\n".join(lines)
 
 
 def figures(data: dict, out: Path) -> list[Path]:
+    """figures/<part>.png: ATE (top) and final error build-up (bottom) of every back-end
+    against the part's strength (0 = the ideal world), one column per scene."""
     (out / "figures").mkdir(parents=True, exist_ok=True)
     scenes = sorted({k[0] for k in data})
+    rows = (("ate_cm", "ATE RMSE, cm"), ("ebu_pct", "final error build-up, %"))
     written = []
     for part in PARTS:
         if not any(k[1] == part for k in data):
             continue
-        fig, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 3.8), squeeze=False)
-        for ax, scene in zip(axes[0], scenes, strict=True):
+        fig, axes = plt.subplots(len(rows), len(scenes), figsize=(5.2 * len(scenes), 7.0),
+                                 squeeze=False)
+        for col, scene in enumerate(scenes):
             keys = sorted([k for k in data if k[0] == scene and k[1] in (part, "ideal")],
                           key=lambda k: k[2])
             if not keys:
                 continue
             x = [k[2] for k in keys]
-            for b in BACKENDS:
-                mean = [np.mean([s[b]["ate_cm"] for s in data[k]]) for k in keys]
-                sd = [np.std([s[b]["ate_cm"] for s in data[k]]) for k in keys]
-                ax.errorbar(x, mean, yerr=sd, marker="o", capsize=3, label=b)
-            ax.set_yscale("log")
-            ax.set_xticks(x)
-            ax.set_xlabel("realism strength (0 = ideal)")
-            ax.set_ylabel("ATE RMSE, cm")
             n = min(len(data[k]) for k in keys)
-            ax.set_title(f"{scene}: {part} ({n} seed{'s' if n > 1 else ''} per point)",
-                         fontsize=9)
-            ax.grid(True, which="both", alpha=0.3)
+            for (metric, label), ax in zip(rows, axes[:, col], strict=True):
+                for b in BACKENDS:
+                    values = [[s[b][metric] for s in data[k]] for k in keys]
+                    ax.errorbar(x, [np.mean(v) for v in values], yerr=[np.std(v) for v in values],
+                                marker="o", capsize=3, label=b)
+                ax.set_yscale("log")
+                ax.set_xticks(x)
+                ax.set_xlabel("realism strength (0 = ideal)")
+                ax.set_ylabel(label)
+                ax.set_title(f"{scene}: {part} ({n} seed{'s' if n > 1 else ''} per point)",
+                             fontsize=9)
+                ax.grid(True, which="both", alpha=0.3)
         axes[0][0].legend(fontsize=7)
         fig.tight_layout()
         path = out / "figures" / f"{part}.png"
