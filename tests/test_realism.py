@@ -226,6 +226,22 @@ def test_fouling_lifts_the_body_by_its_thickness():
     assert np.ptp(height) > 1e-4
 
 
+def test_the_front_wheel_climbing_an_anode_pitches_the_body():
+    # A 3 cm anode on the lane's centre line, no weld beads: the front wheel (on the centre
+    # line) climbs it, the rear wheels (0.9 m apart) pass either side of its 15 cm.
+    anode = {"id": "anode_1", "type": "anode", "s_m": 101.5, "g_m": 6.0, "length_m": 0.3,
+             "width_m": 0.15, "height_m": 0.03}
+    data = dict(BASE, world=dict(BASE["world"], weld_height_m=0.0, objects=[anode]),
+                realism={"profile": "realistic", "sources": ["body"]})
+    mission = simulate_mission(ScenarioConfig.model_validate(data))
+    gt, arm_m = mission.groundtruth(), mission.config.robot.arm_m
+    roll, pitch, _ = body_euler(gt).T
+    assert np.abs(pitch).max() == pytest.approx(math.atan(0.03 / arm_m), rel=1e-3)
+    assert np.abs(roll).max() < 1e-9
+    # The body origin, the rear axle's mid-point, stays on the plate: only the nose lifts.
+    assert np.abs(gt.position[:, 2]).max() < 1e-9
+
+
 # --- wheels ----------------------------------------------------------------------------------
 def test_a_wheel_lifting_off_a_weld_spins_by_the_set_distance():
     config = scenario("wheels", wheels=QUIET_WHEELS | {"lift_probability": 1.0,
