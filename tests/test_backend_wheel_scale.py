@@ -105,13 +105,13 @@ def test_defaults_pair_with_the_wheel_front_end():
 
 @pytest.mark.parametrize("w_rad_s", [0.0, 0.2])
 def test_white_covariance_is_the_front_end_with_the_residual_floor(w_rad_s):
-    """The back-end replaces the 6 % creep floor by the residual one: the result is what the
-    front-end gives with floor_frac = floor_turn_frac = residual (straight: exactly; on an
+    """The back-end replaces the 6 % creep floor by the residual ones: the result is what the
+    front-end gives with floor_frac, floor_turn_frac = the residuals (straight: exactly; on an
     arc the chord is a little shorter than the distance, so a little more stays)."""
     cfg = WheelScaleConfig()  # (the sideways skid floor is left out: not the creep's)
     full = WheelModel(floor_skid_frac=0.0)
     white = WheelModel(floor_frac=cfg.residual_floor_frac,
-                       floor_turn_frac=cfg.residual_floor_frac, floor_skid_frac=0.0)
+                       floor_turn_frac=cfg.residual_turn_floor_frac, floor_skid_frac=0.0)
     r = rates(0.2, w_rad_s)
     odo = to_odometry(integrate(r, 0.0, 1.0, full), 0, 1, full)
     expect = to_odometry(integrate(r, 0.0, 1.0, white), 0, 1, white).cov
@@ -182,15 +182,19 @@ def final_error_m(be: Isam2Backend, truth: np.ndarray) -> float:
     return float(np.linalg.norm(be.estimate().wTb[-1, :3, 3] - truth[-1, :3, 3]))
 
 
-def test_scale_is_recovered_against_an_unbiased_source_and_lowers_the_error():
+@pytest.mark.parametrize("walk", [0.0, 0.003])
+def test_scale_is_recovered_against_an_unbiased_source_and_lowers_the_error(walk):
     """24 m with the wheels 6 % long. Without the state the fused estimate is pulled long by
     the wheels (weighted at their 6 % floor); with it the wheels are un-scaled and weighted
-    at the 1 % residual. Final errors over 4 seeds: ~0.05 m with, ~0.12 m without."""
+    at the 1 % residual. Final errors over 4 seeds: ~0.05 m with, ~0.12 m without. One
+    constant scale (the default) or one per keyframe linked by a random walk."""
     err_on, err_off = [], []
     for seed in range(4):
-        be, truth = run_mission(Isam2Config(), seed=seed)
+        be, truth = run_mission(Isam2Config(wheel_scale={"random_walk_sigma_per_sqrt_s": walk}),
+                                seed=seed)
         keys, s = be.wheel_scale()
-        assert len(keys) == len(truth) - 1  # one state per keyframe with wheel odometry
+        # one state per keyframe with wheel odometry, or one for the mission
+        assert len(keys) == (len(truth) - 1 if walk else 1)
         assert abs(np.mean(s) - CREEP) < 0.003
         assert np.all(np.abs(s - CREEP) < 0.015)
         off, _ = run_mission(Isam2Config(wheel_scale={"estimate": False}), seed=seed)
@@ -261,7 +265,11 @@ def test_extra_updates_converge():
         relinearised.append(be.iterate())
         errors.append(be.graph_error())
     assert relinearised[-1] == 0
-    assert errors[-1] <= errors[0] * (1.0 + 1e-6)
+    # With one scale for the mission (linked to every wheel factor) the first extra update
+    # relinearises the last poses against it and moves the error by ~1e-6 of itself
+    # (measured +1.4e-6); then nothing changes.
+    assert errors[-1] <= errors[0] * (1.0 + 1e-5)
+    assert max(errors[1:]) - min(errors[1:]) <= 1e-9 * errors[0]
     assert Isam2Backend(Isam2Config(batch=True)).iterate() == 0
 
 

@@ -9,8 +9,10 @@ frontend:
 sources: {sonar: true, wheels: true, imu: true, depth: true, hull_surface: true}
 backends:
   - {name: isam2}                                          # fuses every source
-  # the same with one wheel scale per mission (no random walk): the diagnosis of RESULTS.md
-  - {name: isam2, label: isam2_const_scale, wheel_scale: {random_walk_sigma_per_sqrt_s: 0.0}}
+  # the wheel scale as it was before this study (a random walk, the turn's creep floor
+  # replaced by the 1 % residual): the diagnosis of RESULTS.md
+  - {name: isam2, label: isam2_before, wheel_scale: {random_walk_sigma_per_sqrt_s: 0.003,
+                                                     residual_turn_floor_frac: 0.01}}
   - {name: odometry_only, source: sonar, label: sonar_only}
   - {name: odometry_only, source: wheels, label: wheels_only}
   - {name: dead_reckoning}                                 # wheels + gyro (thesis eq. 7-1)

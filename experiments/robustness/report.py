@@ -1,8 +1,8 @@
 """Tables and figures of the robustness sweep (experiments/robustness) from its sweep folder.
 
-    python experiments/robustness/report.py /tmp/robustness [--out experiments/robustness]
+    python experiments/robustness/report.py /tmp/robustness [MORE_SWEEPS ...] [--out DIR]
 
-Reads only the sweep's run folders (DIR/cells.csv, DIR/cells/<id>/runs/<label>/metrics.json);
+Reads only the sweeps' run folders (DIR/cells.csv, DIR/cells/<id>/runs/<label>/metrics.json);
 writes tables.md (per scene and realism variant: ATE and final error build-up of each
 back-end, mean and sd over the seeds, and fused / best single source, the mean and the worst
 seed) and figures/<part>.png (ATE against strength, per scene, one figure per realism part).
@@ -25,8 +25,8 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-BACKENDS = ("isam2", "isam2_const_scale", "sonar_only", "wheels_only", "dead_reckoning")
-FUSED = ("isam2", "isam2_const_scale")  # the default iSAM2 and one wheel scale per mission
+BACKENDS = ("isam2", "isam2_before", "sonar_only", "wheels_only", "dead_reckoning")
+FUSED = ("isam2", "isam2_before")  # iSAM2 now, and with the wheel scale as it was before
 SINGLE = ("sonar_only", "wheels_only")  # the single sources the fused estimate must beat
 PARTS = ("wheels", "body", "hull", "depth", "timing", "calibration", "all")
 GOAL = 0.8  # fused ATE at most this times the best single source's
@@ -42,11 +42,13 @@ def variant(overrides: list[str]) -> tuple[str, float]:
     return part, float(values.get("realism.strength", 1.0))
 
 
-def load(sweep: Path) -> dict[tuple[str, str, float], list[dict[str, dict[str, float]]]]:
+def load(sweeps: list[Path]) -> dict[tuple[str, str, float], list[dict[str, dict[str, float]]]]:
     """(scene, part, strength) -> per seed {back-end: {ate_cm, ebu_pct}} of the done cells."""
     out: dict = defaultdict(list)
-    with open(sweep / "cells.csv") as f:
-        for row in csv.DictReader(f):
+    for sweep in sweeps:
+        with open(sweep / "cells.csv") as f:
+            rows = list(csv.DictReader(f))
+        for row in rows:
             runs = sweep / "cells" / row["id"] / "runs"
             if not all((runs / b / "metrics.json").exists() for b in BACKENDS):
                 continue
@@ -134,12 +136,13 @@ def figures(data: dict, out: Path) -> list[Path]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep", type=Path, help="the sweep folder (hullslam sweep --out)")
+    parser.add_argument("sweeps", type=Path, nargs="+",
+                        help="the sweep folders (hullslam sweep --out)")
     parser.add_argument("--out", type=Path, default=HERE)
     args = parser.parse_args()
-    data = load(args.sweep)
+    data = load(args.sweeps)
     if not data:
-        raise SystemExit(f"{args.sweep}: no finished cells")
+        raise SystemExit(f"{', '.join(map(str, args.sweeps))}: no finished cells")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "tables.md").write_text(tables(data))
     figures(data, args.out)

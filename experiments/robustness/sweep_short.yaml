@@ -1,15 +1,15 @@
-# What was run on the shared 2-core machine (RESULTS.md), reduced from sweep.yaml: its two
-# short scenes (weld line 1, the 56 deg turn), the ideal world, each realism part alone and all
-# together at strength 1 (not 2), and its first three seeds (not ten): the same cells as
-# sweep.yaml's (a cell's id depends only on its overrides).
-#   nice -n 10 hullslam sweep experiments/robustness/sweep_short.yaml --out /tmp/robustness_short --workers 2
-#   python experiments/robustness/report.py /tmp/robustness_short
+# What was run on the shared 2-core machine (RESULTS.md), reduced from sweep.yaml: the 56 deg
+# turn only, the ideal world, each realism part alone and all together at strength 1 (not 2),
+# and seeds 1000-1001 (not ten); sweep_short_weld.yaml adds weld line 1, ideal and all parts.
+# The same cells as sweep.yaml's (a cell's id depends only on its overrides).
+#   nice -n 10 hullslam sweep experiments/robustness/sweep_short.yaml --out /tmp/robustness_turn --workers 2
+#   nice -n 10 hullslam sweep experiments/robustness/sweep_short_weld.yaml --out /tmp/robustness_weld --workers 2
+#   python experiments/robustness/report.py /tmp/robustness_turn /tmp/robustness_weld
 name: robustness_short
 base: experiment.yaml
 grid:
   dataset.scenario:
-    - ../../configs/scenarios/turn_56deg.yaml  # first: the shorter scene
-    - ../../configs/scenarios/weld_line_ds1.yaml
+    - ../../configs/scenarios/turn_56deg.yaml
   dataset.overrides:
       - [sonar.rate_hz=1.25]  # ideal
       - [sonar.rate_hz=1.25, realism.profile=realistic, 'realism.sources=[wheels]']
@@ -19,4 +19,4 @@ grid:
       - [sonar.rate_hz=1.25, realism.profile=realistic, 'realism.sources=[timing]']
       - [sonar.rate_hz=1.25, realism.profile=realistic, 'realism.sources=[calibration]']
       - [sonar.rate_hz=1.25, realism.profile=realistic]  # all together
-seeds: {range: 3, start: 1000}
+seeds: {range: 2, start: 1000}

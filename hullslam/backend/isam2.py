@@ -466,16 +466,18 @@ class Isam2Backend:
 
     def _wheel_white_cov(self, c: Odometry) -> np.ndarray:
         """The wheel covariance (6, 6) with the front-end's creep floor replaced by the
-        residual one (see WheelScaleConfig): x, y (tangent 3, 4) by the chord, yaw (2) by the
-        net turn, which never exceed the distance and the angle the front-end used."""
+        residual ones (see WheelScaleConfig): x, y (tangent 3, 4) by the chord, yaw (2) by the
+        net turn (``residual_turn_floor_frac``), which never exceed the distance and the angle
+        the front-end used."""
         cfg = self.config.wheel_scale
         drop = cfg.frontend_floor_frac ** 2 - cfg.residual_floor_frac ** 2
+        drop_turn = cfg.frontend_floor_frac ** 2 - cfg.residual_turn_floor_frac ** 2
         chord2 = float(c.b1Tb2[0, 3] ** 2 + c.b1Tb2[1, 3] ** 2)
         turn2 = float(np.sum(factors.so3_log(c.b1Tb2[:3, :3]) ** 2))
         cov = np.array(c.cov, dtype=float)
         cov[3, 3] -= drop * chord2
         cov[4, 4] -= drop * chord2
-        cov[2, 2] -= drop * turn2
+        cov[2, 2] -= drop_turn * turn2
         if np.min(np.linalg.eigvalsh(0.5 * (cov + cov.T))) <= 0.0:
             raise HullSlamError(
                 f"backend.wheel_scale.frontend_floor_frac: {cfg.frontend_floor_frac} is more "

@@ -128,17 +128,23 @@ class WheelScaleConfig(StrictModel):
     Creep is a bias, not white noise: rubber wheels on steel micro-slip, so the encoders
     over-read the distance and the turn alike by a few % (thesis Table 7-3: 4.8-8.0 %; the
     simulator, ``world.creep``: 6 +- 1 % per wheel and mission plus a 1 % Gauss-Markov walk with
-    a 20 s correlation time). With ``estimate`` there is one s_k per keyframe that has wheel
-    odometry, each wheel factor k-1 -> k un-scales its increment by (1 + s_k), and consecutive
-    s are linked by a random walk. Without wheel odometry no state is made.
+    a 20 s correlation time). With ``estimate`` each wheel factor k-1 -> k un-scales its
+    increment by (1 + s); s is one constant per mission by default, or with a random walk one
+    s_k per keyframe that has wheel odometry, consecutive ones linked by the walk. Without
+    wheel odometry no state is made.
 
     prior_mean, prior_sigma: prior on the first s (fraction, 0.06 = 6 % over-read). Default
     uncalibrated: mean 0 and a sigma that covers the thesis's 4.8-8 % within 1 sigma; a
     calibrated robot would set its measured creep and ~0.01. random_walk_sigma_per_sqrt_s: the
     walk of s (1/sqrt(s)); a Gauss-Markov walk of sd q and correlation time tau moves like a
-    random walk of q sqrt(2 / tau) over times below tau: 1 % and 20 s give 0.003; 0 makes s one
-    constant per mission. The state is the ratio r = 1 / (1 + s) of the true motion to the
-    wheels', in which the wheel residual is linear; prior and walk are converted to it.
+    random walk of q sqrt(2 / tau) over times below tau: 1 % and 20 s give 0.003. Default 0,
+    one s per mission: with a walk the state also takes up what is not creep, a wheel slipping
+    alone or spinning over a weld for a few seconds, the sonar's own along-track error, and
+    hands it on to the poses (experiments/robustness: with the simulator's realism the 0.003
+    walk made the fused ATE on the 56 deg turn 1.3x the sonar's alone; the creep's own slow
+    walk is left to the residual floor). The state is the ratio r = 1 / (1 + s) of the true
+    motion to the wheels', in which the wheel residual is linear; prior and walk are
+    converted to it.
     bound, bound_sigma: |s| <= bound, a hinge on r (zero inside, linear beyond with this sigma):
     slip of all wheels looks like a scale too, and unbounded the state would explain it
     (measured: s = 1.45 over a slime patch, the wheels then never rejected); creep of a few %
@@ -149,25 +155,32 @@ class WheelScaleConfig(StrictModel):
     uncalibrated creep (``WheelModel.floor_frac`` and ``floor_turn_frac``, 6 % of the distance
     and of the angle turned), right for a consumer without this state. With the state the
     back-end takes over that part: it replaces ``frontend_floor_frac`` by ``residual_floor_frac``
-    in each wheel factor's covariance, the white part the state cannot follow (the creep
-    differs between the wheels, sd 1 %, and the fused speed weighs them differently as the
-    steering changes). The subtraction uses the chord and the net turn of the increment, never
-    more than the front-end added (distance >= chord, angle turned >= net turn).
+    in each wheel factor's translation covariance, the white part the state cannot follow (the
+    creep differs between the wheels, sd 1 %, and the fused speed weighs them differently as
+    the steering changes), and in its yaw by ``residual_turn_floor_frac``. The turn keeps the
+    front-end's 6 % by default: the yaw comes from the rear wheels' difference, so their creep
+    difference (sd 1.4 %) reaches the turn magnified by the turn radius / track (x 2 on a 2 m
+    radius) and the turn is over-read by another fraction than the distance; a 1 % residual
+    there let the turns pull s off the distance's creep (experiments/robustness). The
+    subtraction uses the chord and the net turn of the increment, never more than the
+    front-end added (distance >= chord, angle turned >= net turn).
     """
 
     estimate: bool = True
     prior_mean: float = Field(0.0, ge=-0.5, le=0.5)
     prior_sigma: float = Field(0.08, gt=0, le=1)
-    random_walk_sigma_per_sqrt_s: float = Field(0.003, ge=0, le=1)
+    random_walk_sigma_per_sqrt_s: float = Field(0.0, ge=0, le=1)
     frontend_floor_frac: float = Field(0.06, ge=0, le=1)
     residual_floor_frac: float = Field(0.01, ge=0, le=1)
+    residual_turn_floor_frac: float = Field(0.06, ge=0, le=1)
     bound: float = Field(0.2, gt=0, lt=1)
     bound_sigma: float = Field(0.002, gt=0, le=1)
 
     @model_validator(mode="after")
     def _consistent(self) -> WheelScaleConfig:
-        if self.residual_floor_frac > self.frontend_floor_frac:
-            raise ValueError("residual_floor_frac must not exceed frontend_floor_frac")
+        for name in ("residual_floor_frac", "residual_turn_floor_frac"):
+            if getattr(self, name) > self.frontend_floor_frac:
+                raise ValueError(f"{name} must not exceed frontend_floor_frac")
         if abs(self.prior_mean) >= 0.9 * self.bound:
             raise ValueError("prior_mean must lie well inside +-bound")
         return self
