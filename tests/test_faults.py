@@ -70,7 +70,8 @@ def metric(run: Path, name: str) -> float:
 
 def test_sonar_fusion_with_creep_is_accurate(runs):
     # The clean 8 m lane, sonar odometry and wheels with the default 6 +- 1 % creep, IMU,
-    # depth and hull: measured ATE 2.8 cm RMSE, the wheel scale estimated near the creep.
+    # depth and hull: measured ATE 3.4 cm RMSE (2.8 cm with the wheel scale's former random
+    # walk), the wheel scale estimated at 6.6 %, near the creep.
     clean, _ = runs
     assert metric(clean, "ate_rmse_m") < 0.05
     assert metric(clean, "ebu_final_pct") < 1.5
@@ -78,6 +79,7 @@ def test_sonar_fusion_with_creep_is_accurate(runs):
 
 
 def test_a_run_goes_on_through_the_faults_within_twice_the_clean_error(runs):
+    # measured: 5.9 cm against the clean 3.4 cm
     clean, faulty = runs
     assert metric(faulty, "n_keyframes") == metric(clean, "n_keyframes")
     assert metric(faulty, "ate_rmse_m") <= 2.0 * metric(clean, "ate_rmse_m")
