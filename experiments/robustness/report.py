@@ -66,12 +66,34 @@ def ratio(seed: dict[str, dict[str, float]], fused: str = "isam2") -> float:
     return seed[fused]["ate_cm"] / min(seed[b]["ate_cm"] for b in SINGLE)
 
 
-def tables(data: dict) -> str:
-    def ms(values: list[float], nd: int = 1) -> str:
-        sd = f" +- {np.std(values, ddof=1):.{nd}f}" if len(values) > 1 else ""
-        return f"{np.mean(values):.{nd}f}{sd}"
+def ms(values: list[float], nd: int = 1) -> str:
+    """Mean +- sample sd (the mean alone for one value)."""
+    sd = f" +- {np.std(values, ddof=1):.{nd}f}" if len(values) > 1 else ""
+    return f"{np.mean(values):.{nd}f}{sd}"
 
-    lines = []
+
+def _order(data: dict, scene: str) -> list[tuple[str, str, float]]:
+    return sorted((k for k in data if k[0] == scene),
+                  key=lambda k: (k[2] > 0, PARTS.index(k[1]) if k[1] in PARTS else 99, k[2]))
+
+
+def summary(data: dict) -> str:
+    """One row per cell: the ATE (cm) of each back-end and the fused / best single ratios."""
+    lines = ["| scene | realism | strength | seeds | " + " | ".join(BACKENDS) + " | " +
+             " | ".join(f"{f} / best single (mean, worst)" for f in FUSED) + " |",
+             "|" + " --- |" * (4 + len(BACKENDS) + len(FUSED))]
+    for scene in sorted({k[0] for k in data}):
+        for key in _order(data, scene):
+            seeds = data[key]
+            lines.append(f"| {scene} | {key[1]} | {key[2]:g} | {len(seeds)} | " + " | ".join(
+                ms([s[b]["ate_cm"] for s in seeds]) for b in BACKENDS) + " | " + " | ".join(
+                f"{np.mean(r):.2f}, {max(r):.2f}" for r in
+                ([ratio(s, f) for s in seeds] for f in FUSED)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def tables(data: dict) -> str:
+    lines = ["## Summary: ATE RMSE (cm)", "", summary(data), "## Per scene", ""]
     for scene in sorted({k[0] for k in data}):
         lines += [f"### {scene}", "",
                   "| realism | strength | seeds | " + " | ".join(
@@ -79,9 +101,7 @@ def tables(data: dict) -> str:
                       f"{b} EBU %" for b in BACKENDS) + " | " + " | ".join(
                       f"{b} / best single: mean, worst" for b in FUSED) + " | goal (isam2) |",
                   "|" + " --- |" * (3 + 2 * len(BACKENDS) + len(FUSED) + 1)]
-        keys = sorted((k for k in data if k[0] == scene),
-                      key=lambda k: (k[2] > 0, PARTS.index(k[1]) if k[1] in PARTS else 99, k[2]))
-        for key in keys:
+        for key in _order(data, scene):
             seeds = data[key]
             r = {f: [ratio(s, f) for s in seeds] for f in FUSED}
             lines.append(
