@@ -11,10 +11,11 @@ from scipy.spatial.transform import Rotation
 from hullslam.config.base import load_config, read_yaml
 from hullslam.config.schema import REALISM_SOURCES, ScenarioConfig, WindowConfig
 from hullslam.hull.deviation import PANEL_TABLE, HullDeviation
-from hullslam.hull.objects import build_objects, read_objects_yaml
 from hullslam.io.csvio import read_table
+from hullslam.io.objects import read_objects_yaml
 from hullslam.io.recording import open_recording
 from hullslam.sim.appearance import Appearance
+from hullslam.sim.objects import build_objects
 from hullslam.sim.realism import depth_errors, hold, wheel_tracks
 from hullslam.sim.scenario import (
     STREAMS,

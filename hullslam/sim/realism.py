@@ -33,10 +33,11 @@ from hullslam.config.schema import (
     WindowConfig,
 )
 from hullslam.hull.deviation import HullDeviation
-from hullslam.hull.objects import HullObject, build_objects
+from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
 from hullslam.measurements import DepthSeries, ImuSeries
 from hullslam.sim.appearance import Appearance, value_noise
+from hullslam.sim.objects import build_objects
 from hullslam.sim.robot import MotionTruth, Skid, gauss_markov, reference_path
 from hullslam.sim.sensors import GRAVITY_MPS2, EncoderErrors
 
