@@ -123,6 +123,12 @@ def test_white_covariance_is_the_front_end_with_the_residual_floor(w_rad_s):
     assert got[3, 3] < 0.2 * odo.cov[3, 3]  # the creep was most of the floor
 
 
+@pytest.mark.parametrize("name", ["residual_floor_frac", "residual_turn_floor_frac"])
+def test_a_residual_above_the_front_end_floor_is_refused(name):
+    with pytest.raises(ValueError, match=f"{name} must not exceed frontend_floor_frac"):
+        WheelScaleConfig(**{name: 0.07})
+
+
 def test_a_front_end_floor_below_the_configured_one_is_an_error():
     thin = WheelModel(floor_frac=0.01, floor_turn_frac=0.01)
     odo = to_odometry(integrate(rates(0.2, 0.0), 0.0, 1.0, thin), 0, 1, thin)
