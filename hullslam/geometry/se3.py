@@ -59,3 +59,35 @@ def from_quat(position: np.ndarray, quat_xyzw_: np.ndarray) -> np.ndarray:
 def yaw_of(T: np.ndarray) -> np.ndarray:
     """Rotation about z of each pose (the heading in a plate frame), rad."""
     return np.arctan2(T[..., 1, 0], T[..., 0, 0])
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """[a]x, the cross-product matrix (3, 3) of a (3,)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """Adjoint (6, 6) of a pose in GTSAM's Pose3 tangent order (rotation first): a tangent
+    vector xi at the identity in frame b maps to Ad(aTb) xi in frame a, so a covariance of
+    pose b's right perturbation (rotation, translation in b) is Ad P Ad^T in frame a."""
+    R, t = T[:3, :3], T[:3, 3]
+    out = np.zeros((6, 6))
+    out[:3, :3] = out[3:, 3:] = R
+    out[3:, :3] = skew(t) @ R
+    return out
+
+
+def rigid_alignment(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares rigid motion (R, t) with gt ~ R @ est + t, no scale (Umeyama 1991).
+
+    est, gt: corresponding points (N, D), D = 2 or 3. Returns R (D, D), a proper rotation,
+    and t (D,). With collinear points the rotation about the line is arbitrary, which moves no
+    point and so changes no error.
+    """
+    mu_e, mu_g = est.mean(axis=0), gt.mean(axis=0)
+    cov = (gt - mu_g).T @ (est - mu_e) / len(est)
+    U, _, Vt = np.linalg.svd(cov)
+    S = np.eye(est.shape[1])
+    S[-1, -1] = np.sign(np.linalg.det(U) * np.linalg.det(Vt)) or 1.0
+    R = U @ S @ Vt
+    return R, mu_g - R @ mu_e

@@ -73,10 +73,14 @@ class SonarGeometry:
 
     def column_of_bearing(self, bearing_rad: np.ndarray) -> np.ndarray:
         """Fractional column index of a bearing; NaN outside the field of view."""
+        bearing = np.asarray(bearing_rad, dtype=float)
+        if self.bearings_deg is None:  # uniform: the linear map, 4x cheaper than np.interp
+            half = np.deg2rad(self.fov_deg) / 2.0
+            col = (half - bearing) * ((self.n_beams - 1) / (2.0 * half))
+            return np.where((col >= 0.0) & (col <= self.n_beams - 1), col, np.nan)
         b = self.bearings_rad
-        col = np.interp(-np.asarray(bearing_rad), -b, np.arange(self.n_beams, dtype=float),
-                        left=np.nan, right=np.nan)
-        return col
+        return np.interp(-bearing, -b, np.arange(self.n_beams, dtype=float), left=np.nan,
+                         right=np.nan)
 
     def row_of_range(self, range_m: np.ndarray) -> np.ndarray:
         """Fractional row index of a slant range; NaN outside the range window."""
@@ -134,6 +138,67 @@ def plate_to_polar(geometry: SonarGeometry, x: np.ndarray, y: np.ndarray
     x_sonar = x * np.cos(tilt) + h * np.sin(tilt)
     return (geometry.column_of_bearing(np.arctan2(y, x_sonar)),
             geometry.row_of_range(np.sqrt(x**2 + y**2 + h**2)))
+
+
+def polar_to_plate(geometry: SonarGeometry, range_m: np.ndarray, bearing_rad: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Flat-plate point (x forward, y left, m, from the sonar's foot) seen at a slant range and
+    bearing: the inverse of :func:`plate_to_polar`; NaN where the ray never meets the plate.
+
+    The ray (r, b) at elevation e (up +) reaches the plate ``height_m`` below the sonar when
+    -sin(t) cos(b) cos(e) + cos(t) sin(e) = -h / r (t the tilt), i.e.
+    e = atan2(sin t cos b, cos t) - asin(h / (r k)) with k = hypot(sin t cos b, cos t).
+    """
+    r = np.asarray(range_m, dtype=float)
+    b = np.asarray(bearing_rad, dtype=float)
+    h, t = geometry.height_m, np.deg2rad(geometry.tilt_deg)
+    k = np.hypot(np.sin(t) * np.cos(b), np.cos(t))
+    q = h / np.maximum(r * k, 1e-12)
+    with np.errstate(invalid="ignore"):
+        e = np.arctan2(np.sin(t) * np.cos(b), np.cos(t)) - np.arcsin(np.where(q <= 1.0, q, np.nan))
+    x_sonar, y_sonar, z_sonar = r * np.cos(e) * np.cos(b), r * np.cos(e) * np.sin(b), r * np.sin(e)
+    return x_sonar * np.cos(t) + z_sonar * np.sin(t), y_sonar
+
+
+def view_from(polar: np.ndarray, geometry: SonarGeometry, kTr: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """A polar frame taken at body pose k resampled to how the flat plate it shows would look
+    from body pose r: kTr (4, 4) is pose r in body frame k (planar, on the plate).
+
+    Each bin of the new image is a plate point of the view from r (``polar_to_plate``), moved
+    into body k and looked up in ``polar`` (``plate_to_polar``, bilinear). Returns the image
+    (float32, the polar shape) and the bins (bool) that frame k saw.
+    """
+    rows, cols = geometry.shape
+    r = geometry.range_min_m + np.arange(rows) * geometry.range_resolution_m
+    x, y = polar_to_plate(geometry, r[:, None], geometry.bearings_rad[None, :])
+    mx, my = geometry.mount_x_m, geometry.mount_y_m
+    xk = kTr[0, 0] * (x + mx) + kTr[0, 1] * (y + my) + kTr[0, 3] - mx
+    yk = kTr[1, 0] * (x + mx) + kTr[1, 1] * (y + my) + kTr[1, 3] - my
+    col, row = plate_to_polar(geometry, xk, yk)
+    valid = np.isfinite(col) & np.isfinite(row) & (row >= 0) & (row <= rows - 1)
+    map_col = np.where(valid, col, -1.0).astype(np.float32)
+    map_row = np.where(valid, row, -1.0).astype(np.float32)
+    out = cv2.remap(polar.astype(np.float32), map_col, map_row, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    return out, valid
+
+
+def plate_jacobian(geometry: SonarGeometry, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """d(x, y) / d(range, bearing) of plate points (x forward, y left, m, from the sonar's
+    foot), shape (..., 2, 2): how a slant-range (m) and bearing (rad) error moves the point.
+
+    The inverse of the Jacobian of :func:`plate_to_polar`'s r = |(x, y, h)|,
+    b = atan2(y, x cos t + h sin t).
+    """
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    h, t = geometry.height_m, np.deg2rad(geometry.tilt_deg)
+    r = np.sqrt(x**2 + y**2 + h**2)
+    c = x * np.cos(t) + h * np.sin(t)
+    d2 = c**2 + y**2
+    polar_of_plate = np.stack([np.stack([x / r, y / r], axis=-1),
+                               np.stack([-y * np.cos(t) / d2, c / d2], axis=-1)], axis=-2)
+    return np.linalg.inv(polar_of_plate)
 
 
 def polar_to_cartesian(polar: np.ndarray, geometry: SonarGeometry, width_px: int = 512
