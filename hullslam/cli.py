@@ -53,6 +53,14 @@ class _Group(click.Group):
             sys.exit(1)
 
 
+def _note_unfinished(out: Path) -> None:
+    """Say so when an earlier run into ``out`` was killed (its partial folder is removed)."""
+    from hullslam.io.atomic import unfinished
+
+    if (note := unfinished(out)) is not None:
+        click.echo(f"note: {note}", err=True)
+
+
 @click.group(cls=_Group)
 @click.version_option(__version__, prog_name="hullslam")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
@@ -82,6 +90,7 @@ def simulate(ctx: click.Context, scenario: Path, out: Path, seed: int | None,
     if seed is not None:
         overrides = (*overrides, f"seed={seed}")
     config = load_config(ScenarioConfig, scenario, overrides)
+    _note_unfinished(out)
     summary = simulate_recording(config, out, progress=_progress(ctx.obj["quiet"]))
     click.echo(f"wrote {out}: {summary}")
 
@@ -170,6 +179,7 @@ def odometry(ctx: click.Context, recording: Path, out: Path, config_path: Path |
     from hullslam.pipeline import FrontendConfig, run_odometry
 
     config = load_config(FrontendConfig, config_path, overrides)
+    _note_unfinished(out)
     with skipping_bad_frames(skip_bad_frames):
         summary = run_odometry(recording, out, config, progress=_progress(ctx.obj["quiet"]))
     click.echo(f"wrote {out}: {summary}")
@@ -197,6 +207,7 @@ def run(ctx: click.Context, experiment: Path, out: Path, overrides: tuple[str, .
     from hullslam.pipeline import ExperimentConfig, run_experiment
 
     config = load_config(ExperimentConfig, experiment, overrides)
+    _note_unfinished(out)
     with skipping_bad_frames(skip_bad_frames):
         summary = run_experiment(config, out, progress=_progress(ctx.obj["quiet"]),
                                  base_dir=experiment.parent)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -12,15 +12,28 @@ from scipy.spatial.transform import Rotation
 
 from hullslam import HullSlamError
 from hullslam.config.base import dump_yaml
-from hullslam.config.schema import ScenarioConfig
+from hullslam.config.schema import REALISM_SOURCES, ScenarioConfig
 from hullslam.hull.objects import HullObject
 from hullslam.hull.surface import Hull
 from hullslam.io.recording import HullFile, Recording, RecordingWriter, RobotFile
 from hullslam.measurements import DepthSeries, ImuSeries, WheelSeries
 from hullslam.sim.appearance import Appearance
-from hullslam.sim.objects import build_objects
+from hullslam.sim.realism import (
+    BodyContact,
+    Truth,
+    body_contact,
+    depth_errors,
+    encoder_errors,
+    frame_times,
+    imu_gap_windows,
+    realize,
+    stuck_windows,
+    with_stuck,
+    without_windows,
+)
 from hullslam.sim.robot import MotionTruth, simulate_motion, slip_intervals
 from hullslam.sim.sensors import (
+    body_pose,
     depth_offset,
     mission_creep,
     simulate_depth,
@@ -31,8 +44,10 @@ from hullslam.sim.sonar import SonarRenderer
 from hullslam.trajectory import Trajectory, planar_quat
 
 # Independent random streams, derived from the config seed in this fixed order, so adding a
-# sensor or changing the sonar size never changes the robot's path for the same seed.
-STREAMS = ("motion", "wheels", "imu", "depth", "world", "sonar")
+# sensor or changing the sonar size never changes the robot's path for the same seed. New
+# streams go at the end, so existing seeds keep their paths; the realism parts have one each.
+STREAMS = ("motion", "wheels", "imu", "depth", "world", "sonar",
+           "calibration", "hull", "body", "wheel_realism", "depth_realism", "timing")
 
 Progress = Callable[[Iterable, int, str], Iterable]
 
@@ -46,9 +61,16 @@ def random_streams(seed: int) -> dict[str, np.random.Generator]:
 
 @dataclass(frozen=True)
 class SimulatedMission:
-    """Everything of a mission except the sonar images."""
+    """Everything of a mission except the sonar images.
+
+    ``config`` is the scenario as its files state it (the nominal calibration, the design
+    hull and map); ``truth`` the world as simulated (hullslam.sim.realism; the config itself
+    without realism). ``hull`` and ``objects`` are as built (what the sonar sees); ``body``
+    what the wheels rest on (None: the body lies on the hull surface).
+    """
 
     config: ScenarioConfig
+    truth: Truth
     hull: Hull
     objects: list[HullObject]
     motion: MotionTruth
@@ -56,24 +78,35 @@ class SimulatedMission:
     wheel_failures: list[dict]
     imu: ImuSeries
     depth: DepthSeries
-    frame_t: np.ndarray  # (K,) s, sonar frame times
+    frame_t: np.ndarray  # (K,) s, the sonar frames' time stamps (frames.csv)
+    ping_t: np.ndarray  # (K,) s, when those frames were pinged (what their images show)
     creep: np.ndarray  # (len(motion.t), 3) the wheels' creep (front, left, right), fraction
-    depth_offset_m: float  # the depth sensor's offset, reading - true depth
+    depth_offset_m: float  # the depth sensor's constant offset, reading - true depth
+    body: BodyContact | None = None
 
     @property
     def frame_motion(self) -> MotionTruth:
-        return self.motion.at(self.frame_t)
+        """The motion at the frames' ping times."""
+        return self.motion.at(self.ping_t)
 
     def groundtruth(self) -> Trajectory:
-        """Body poses at the frame times in the plate frame (the unrolled hull chart)."""
-        m = self.frame_motion
-        position = np.column_stack([m.s, m.g, np.zeros_like(m.s)])
-        return Trajectory(m.t, position, planar_quat(m.yaw), "plate")
+        """Body poses at the frame stamps in the plate frame: the chart of the design hull
+        (hull.yaml), z the height above its surface."""
+        m = self.motion.at(self.frame_t)
+        if self.body is None and self.truth.config.hull == self.config.hull:
+            position = np.column_stack([m.s, m.g, np.zeros_like(m.s)])
+            return Trajectory(m.t, position, planar_quat(m.yaw), "plate")
+        sRb, p = body_pose(self.hull, m, self.body)
+        design = self.config.hull.build()
+        s, g, height = design.chart(p)
+        pRb = design.frame(s, g).swapaxes(-1, -2) @ sRb
+        return Trajectory(m.t, np.column_stack([s, g, height]),
+                          Rotation.from_matrix(pRb).as_quat(), "plate")
 
     def ship_poses(self) -> Trajectory:
-        """Body poses at the frame times in the ship frame."""
-        m = self.frame_motion
-        sRb, position = self.hull.pose(m.s, m.g, m.yaw)
+        """Body poses at the frame stamps in the ship frame."""
+        m = self.motion.at(self.frame_t)
+        sRb, position = body_pose(self.hull, m, self.body)
         return Trajectory(m.t, position, Rotation.from_matrix(sRb).as_quat(), "ship")
 
 
@@ -82,19 +115,105 @@ def simulate_mission(config: ScenarioConfig,
     """Robot motion and all non-imaging sensors for a scenario (fast: no rendering).
 
     ``rngs`` are the streams of :func:`random_streams`; by default made from the config seed.
+    The events' faults (sonar blind, IMU dropouts, stuck depth) and the realism parts apply.
     """
     rngs = random_streams(config.seed) if rngs is None else rngs
-    hull = config.hull.build()
-    objects = build_objects(config.world, hull)
-    motion = simulate_motion(config, rngs["motion"])
-    creep = mission_creep(motion, config, rngs["wheels"])
-    wheels, failures = simulate_wheels(motion, config, rngs["wheels"], creep)
-    imu = simulate_imu(motion, hull, config, rngs["imu"])
-    offset = depth_offset(config, rngs["depth"])
-    depth = simulate_depth(motion, hull, config, rngs["depth"], offset)
-    frame_t = np.arange(0.0, motion.t[-1] + 1e-9, 1.0 / config.sonar.rate_hz)
-    return SimulatedMission(config, hull, objects, motion, wheels, failures, imu, depth, frame_t,
-                            creep, offset)
+    truth = realize(config, rngs)
+    hull = truth.config.hull.build()
+    motion = simulate_motion(truth.config, rngs["motion"], truth.skid, rngs["wheel_realism"])
+    realism = config.realism
+    contact = (body_contact(motion, truth, rngs["body"])
+               if any(realism.on(p) for p in ("wheels", "body", "hull")) else None)
+    body = contact if realism.on("body") or realism.on("hull") else None
+    errors, dropouts = encoder_errors(motion, truth, contact, config.robot.wheel_radius_m,
+                                      rngs["wheel_realism"])
+    duration = motion.duration_s
+    events = truth.config.events
+    events = events.model_copy(update={
+        "encoder_failures": [*events.encoder_failures, *dropouts],
+        "imu_dropouts": [*events.imu_dropouts,
+                         *imu_gap_windows(duration, config, rngs["timing"])],
+        "depth_stuck": [*events.depth_stuck,
+                        *stuck_windows(duration, config, rngs["depth_realism"])]})
+    truth = replace(truth, config=truth.config.model_copy(update={"events": events}))
+    creep = mission_creep(motion, truth.config, rngs["wheels"])
+    wheels, failures = simulate_wheels(motion, truth.config, rngs["wheels"], errors, creep)
+    imu = without_windows(simulate_imu(motion, hull, truth.config, rngs["imu"], body),
+                          events.imu_dropouts)
+    offset = depth_offset(truth.config, rngs["depth"])
+    depth = simulate_depth(motion, hull, truth.config, rngs["depth"], body, offset)
+    depth = with_stuck(DepthSeries(depth.t, depth.depth + depth_errors(
+        depth.t, depth.depth, config, rngs["depth_realism"])), events.depth_stuck)
+    ping_t, frame_t = frame_times(float(motion.t[-1]), truth, rngs["timing"])
+    return SimulatedMission(config, truth, hull, truth.objects, motion, wheels, failures, imu,
+                            depth, frame_t, ping_t, creep, offset, body)
+
+
+def sonar_renderer(mission: SimulatedMission, appearance: Appearance,
+                   rng: np.random.Generator) -> SonarRenderer:
+    """The mission's sonar as built (its true tilt, height, mount and heading on the robot),
+    blind in the windows of ``events.sonar_blind``."""
+    truth = mission.truth
+    return SonarRenderer(truth.config.sonar, mission.hull, mission.objects, appearance, rng=rng,
+                         mount_yaw_rad=truth.sonar_yaw_rad,
+                         blind=tuple((w.t_start_s, w.t_end_s)
+                                     for w in truth.config.events.sonar_blind))
+
+
+def write_mission(writer: RecordingWriter, mission: SimulatedMission) -> None:
+    """Everything of a mission but the frames into a recording: the sensor streams, the
+    nominal calibration and the design drawing (what a user has), and the truth in truth/."""
+    config, truth = mission.config, mission.truth
+    writer.write_wheels(mission.wheels)
+    writer.write_imu(mission.imu)
+    writer.write_depth(mission.depth)
+    writer.write_groundtruth(mission.groundtruth())
+    writer.write_hull(HullFile(hull=config.hull))
+    writer.write_objects(truth.map_objects)
+    writer.write_robot(RobotFile.from_config(config.robot, config.sensors))
+    ship = mission.ship_poses()
+    writer.write_truth_table("ship_poses.csv", {
+        "t": ship.t, "x": ship.position[:, 0], "y": ship.position[:, 1],
+        "z": ship.position[:, 2], "qx": ship.quat[:, 0], "qy": ship.quat[:, 1],
+        "qz": ship.quat[:, 2], "qw": ship.quat[:, 3]})
+    writer.write_truth_rows("slip.csv", ["t_start", "t_end", "robot_speed_factor"],
+                            [list(iv) for iv in slip_intervals(mission.motion)])
+    writer.write_truth_rows("encoder_failures.csv", ["sensor", "mode", "t_start", "t_end"],
+                            [[f["sensor"], f["mode"], f["t_start"], f["t_end"]]
+                             for f in mission.wheel_failures])
+    m = mission.frame_motion
+    creep_pct = 100.0 * np.column_stack([np.interp(m.t, mission.motion.t, c)
+                                         for c in mission.creep.T])
+    writer.write_truth_table("wheel_creep.csv", {
+        "t": mission.frame_t, "front_pct": creep_pct[:, 0], "left_pct": creep_pct[:, 1],
+        "right_pct": creep_pct[:, 2]})
+    writer.write_truth_text("sensor_errors.yaml", yaml.safe_dump(
+        {"depth_offset_m": mission.depth_offset_m}))
+    writer.write_truth_text("scenario.yaml", dump_yaml(config))
+    events = truth.config.events
+    faults = [[sensor, mode, w.t_start_s, w.t_end_s]
+              for sensor, mode, windows in (("sonar", "blind", events.sonar_blind),
+                                            ("imu", "dropout", events.imu_dropouts),
+                                            ("depth", "stuck", events.depth_stuck))
+              for w in windows]
+    if faults:
+        writer.write_truth_rows("faults.csv", ["sensor", "mode", "t_start", "t_end"], faults)
+    if config.realism.profile != "ideal":
+        writer.write_truth_text("realism.yaml", realism_report(mission))
+        writer.write_truth_table("pings.csv", {"t": mission.frame_t, "t_ping": mission.ping_t})
+
+
+def realism_report(mission: SimulatedMission) -> str:
+    """truth/realism.yaml: the parts simulated, the values drawn, and the true robot, sonar
+    and hull beside the nominal ones the recording's files hold."""
+    config, truth = mission.config, mission.truth
+    sections = {"parts": [p for p in REALISM_SOURCES if config.realism.on(p)],
+                "strength": config.realism.strength,
+                "drawn": {k: float(v) for k, v in truth.drawn.items()}}
+    for name in ("robot", "sonar", "hull"):
+        sections[name] = {"true": getattr(truth.config, name).model_dump(mode="json"),
+                          "nominal": getattr(config, name).model_dump(mode="json")}
+    return yaml.safe_dump(sections, sort_keys=False)
 
 
 def _identity(iterable: Iterable, total: int, label: str) -> Iterable:
@@ -104,12 +223,10 @@ def _identity(iterable: Iterable, total: int, label: str) -> Iterable:
 def _renderer(mission: SimulatedMission, rngs: dict[str, np.random.Generator]
               ) -> SonarRenderer:
     """The mission's sonar renderer with its world appearance (streams "world", "sonar")."""
-    config = mission.config
-    appearance = Appearance(config.world, mission.hull, mission.objects,
+    appearance = Appearance(mission.config.world, mission.hull, mission.objects,
                             path=(mission.motion.t, mission.motion.s, mission.motion.g),
                             rng=rngs["world"])
-    return SonarRenderer(config.sonar, mission.hull, mission.objects, appearance,
-                         rng=rngs["sonar"])
+    return sonar_renderer(mission, appearance, rngs["sonar"])
 
 
 def streamed_recording(config: ScenarioConfig) -> Recording:
@@ -139,9 +256,10 @@ def streamed_recording(config: ScenarioConfig) -> Recording:
     notes = ("simulated and streamed: the frames are rendered as the run reaches them and "
              "not written",)
     return Recording(Path(f"<scenario {config.name}, seed {config.seed}>"),
-                     config.sonar.geometry(), np.arange(len(m.t)), m.t, config.sonar.rate_hz,
-                     mission.wheels, mission.imu, mission.depth, mission.groundtruth(),
-                     HullFile(hull=config.hull), tuple(mission.objects),
+                     config.sonar.geometry(), np.arange(len(m.t)), mission.frame_t,
+                     config.sonar.rate_hz, mission.wheels, mission.imu, mission.depth,
+                     mission.groundtruth(), HullFile(hull=config.hull),
+                     tuple(mission.truth.map_objects),
                      RobotFile.from_config(config.robot, config.sensors), notes, render=render)
 
 
@@ -157,34 +275,10 @@ def simulate_recording(config: ScenarioConfig, out: Path | str,
     with RecordingWriter(out, geometry, config.sonar.rate_hz) as writer:
         for k in progress(range(len(m.t)), len(m.t), "render"):
             frame = renderer.render(m.s[k], m.g[k], m.yaw[k], m.t[k], rngs["sonar"])
-            writer.add_frame(m.t[k], frame.image)
-            visibility.append([k, f"{m.t[k]:.6f}", ";".join(frame.visible_ids)])
-        writer.write_wheels(mission.wheels)
-        writer.write_imu(mission.imu)
-        writer.write_depth(mission.depth)
-        writer.write_groundtruth(mission.groundtruth())
-        writer.write_hull(HullFile(hull=config.hull))
-        writer.write_objects(mission.objects)
-        writer.write_robot(RobotFile.from_config(config.robot, config.sensors))
-        ship = mission.ship_poses()
-        writer.write_truth_table("ship_poses.csv", {
-            "t": ship.t, "x": ship.position[:, 0], "y": ship.position[:, 1],
-            "z": ship.position[:, 2], "qx": ship.quat[:, 0], "qy": ship.quat[:, 1],
-            "qz": ship.quat[:, 2], "qw": ship.quat[:, 3]})
+            writer.add_frame(mission.frame_t[k], frame.image)
+            visibility.append([k, f"{mission.frame_t[k]:.6f}", ";".join(frame.visible_ids)])
+        write_mission(writer, mission)
         writer.write_truth_rows("visibility.csv", ["index", "t", "object_ids"], visibility)
-        writer.write_truth_rows("slip.csv", ["t_start", "t_end", "robot_speed_factor"],
-                                [list(iv) for iv in slip_intervals(mission.motion)])
-        writer.write_truth_rows("encoder_failures.csv", ["sensor", "mode", "t_start", "t_end"],
-                                [[f["sensor"], f["mode"], f["t_start"], f["t_end"]]
-                                 for f in mission.wheel_failures])
-        creep_pct = 100.0 * np.column_stack([np.interp(m.t, mission.motion.t, c)
-                                             for c in mission.creep.T])
-        writer.write_truth_table("wheel_creep.csv", {
-            "t": m.t, "front_pct": creep_pct[:, 0], "left_pct": creep_pct[:, 1],
-            "right_pct": creep_pct[:, 2]})
-        writer.write_truth_text("sensor_errors.yaml", yaml.safe_dump(
-            {"depth_offset_m": mission.depth_offset_m}))
-        writer.write_truth_text("scenario.yaml", dump_yaml(config))
         writer.commit()
     distance = float(mission.motion.distance[-1])
     depth = mission.hull.depth(m.s, m.g)
