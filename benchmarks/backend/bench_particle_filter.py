@@ -11,13 +11,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
+from pathlib import Path
 
 import numpy as np
-from bench_backend import feed, hull_stream, stats
 
 from hullslam.backend import BackendContext, gtsam_datasets, make_backend
 from hullslam.config.backend import ParticleFilterConfig
 from hullslam.constraints import LandmarkObservation
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the hull stream of bench_backend
+from bench_backend import feed, hull_stream, stats  # noqa: E402
 
 
 def main() -> None:
