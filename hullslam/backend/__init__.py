@@ -25,17 +25,19 @@ from hullslam.backend.base import (
     BackendWarning,
     Diagnostics,
     Estimate,
+    FilteredPoses,
     SourceUse,
     check_supported,
 )
 from hullslam.backend.baselines import DeadReckoning, OdometryOnly
 from hullslam.backend.isam2 import Isam2Backend
+from hullslam.backend.particle_filter import ParticleFilter
 from hullslam.config.backend import Isam2Config
 from hullslam.plugins import Registry
 
 # Short names (``backend: {name: ...}``) -> implementations: built-ins, then plug-ins.
-BACKENDS: Registry[Backend] = Registry((Isam2Backend, DeadReckoning, OdometryOnly),
-                                       "hullslam.backends")
+BACKENDS: Registry[Backend] = Registry((Isam2Backend, DeadReckoning, OdometryOnly,
+                                        ParticleFilter), "hullslam.backends")
 
 
 def make_backend(config=None, context: BackendContext | None = None) -> Backend:
@@ -46,4 +48,4 @@ def make_backend(config=None, context: BackendContext | None = None) -> Backend:
 
 
 __all__ = ["BACKENDS", "Backend", "BackendContext", "BackendWarning", "Diagnostics",
-           "Estimate", "SourceUse", "check_supported", "make_backend"]
+           "Estimate", "FilteredPoses", "SourceUse", "check_supported", "make_backend"]

@@ -11,8 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from hullslam.backend import Backend
+from hullslam.backend import Backend, Estimate
 from hullslam.config.base import dump_yaml
+from hullslam.evaluation.estimates import (
+    association_scores,
+    nees_metrics,
+    pose_nees,
+    write_landmarks_csv,
+)
 from hullslam.evaluation.metrics import (
     describe_metric,
     path_length,
@@ -92,6 +98,22 @@ def experiment_metrics(est: Trajectory, gt: Trajectory | None, est_wTb: np.ndarr
     return m
 
 
+def write_diagnostics(path: Path, est: Estimate, per_keyframe: dict[str, np.ndarray]) -> None:
+    """diagnostics.csv: key, t and a back-end's series of one value per keyframe."""
+    columns = {"key": est.keys.astype(float), "t": est.t_s, **per_keyframe}
+    write_rows(path, list(columns),
+               [[f"{v:.9g}" for v in row] for row in zip(*columns.values(), strict=True)])
+
+
+def write_associations(path: Path, associations: Sequence[tuple[int, str, str | None]]
+                       ) -> dict[str, Metric]:
+    """associations.csv (key, the observation's id, the landmark the back-end gave it; empty:
+    none) and the association's pairwise precision and recall against the ids."""
+    write_rows(path, ["key", "given_id", "assigned"],
+               [[k, given, "" if got is None else got] for k, given, got in associations])
+    return association_scores([a[1] for a in associations], [a[2] for a in associations])
+
+
 def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[str, ...],
                       summaries: Sequence[FrontendSummary], update_ms: np.ndarray,
                       dataset: Dataset, saved: ExperimentConfig, title: str,
@@ -108,11 +130,18 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
     t0 = time.perf_counter()
     est = backend.estimate()
     rec, hull = dataset.recording, dataset.hull
-    est_plate = (ship_to_plate(rec.hull, hull, est.t_s, est.wTb) if hull is not None else
-                 Trajectory(est.t_s, est.wTb[:, :3, 3], se3.quat_xyzw(est.wTb), "plate"))
+
+    def in_plate(e: Estimate) -> Trajectory:
+        return (ship_to_plate(rec.hull, hull, e.t_s, e.wTb) if hull is not None else
+                Trajectory(e.t_s, e.wTb[:, :3, 3], se3.quat_xyzw(e.wTb), "plate"))
+
+    est_plate = in_plate(est)
     gt_plate = rec.groundtruth.at(est.t_s) if rec.groundtruth is not None else None
     gt_ship = (plate_to_ship(rec.hull, hull, gt_plate)
                if gt_plate is not None and hull is not None else None)
+    # The truth in the back-end's world frame (the ship frame with the hull, else the plate).
+    gt_world = gt_ship if hull is not None or gt_plate is None else \
+        se3.from_quat(gt_plate.position, gt_plate.quat)
     warnings = backend.warnings
     metrics = experiment_metrics(est_plate, gt_plate, est.wTb, gt_ship, update_ms,
                                  len(warnings), hull, saved.evaluation)
@@ -120,10 +149,25 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
         metrics |= summary.metrics
     diagnostics = backend.diagnostics()
     metrics |= diagnostics.metrics
+    per_keyframe = dict(diagnostics.per_keyframe)
+    if gt_world is not None and diagnostics.filtered is not None:
+        nees = pose_nees(diagnostics.filtered.wTb, gt_world, diagnostics.filtered.cov)
+        per_keyframe["nees_filtered"] = nees
+        metrics |= nees_metrics(nees, prefix="nees_filtered")
+    if gt_world is not None and saved.evaluation.nees:
+        cov = np.stack([backend.marginal_covariance(int(k)) for k in est.keys])
+        per_keyframe["nees"] = nees = pose_nees(est.wTb, gt_world, cov)
+        metrics |= nees_metrics(nees)
     metrics["peak_memory_mb"] = Metric(peak_memory_mb(), "MB")
 
     run.path("config.yaml").write_text(dump_yaml(saved))
     write_tum(run.path("trajectory_est.tum"), est_plate)
+    for name, other in diagnostics.estimates.items():
+        write_tum(run.path(f"trajectory_{name}.tum"), in_plate(other))
+    if est.landmarks:
+        write_landmarks_csv(run.path("landmarks.csv"), est.landmarks, est.landmark_cov)
+    if diagnostics.associations:
+        metrics |= write_associations(run.path("associations.csv"), diagnostics.associations)
     if gt_plate is not None:
         write_tum(run.path("trajectory_gt.tum"), gt_plate)
     times = {"back-end update": update_ms}
@@ -131,10 +175,8 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
         for name, table in summary.tables.items():
             write_rows(run.path(name), list(table.header), [list(r) for r in table.rows])
         times |= {k: v for k, v in summary.times_ms.items() if len(v)}
-    if diagnostics.per_keyframe:
-        columns = {"key": est.keys.astype(float), "t": est.t_s, **diagnostics.per_keyframe}
-        write_rows(run.path("diagnostics.csv"), list(columns),
-                   [[f"{v:.9g}" for v in row] for row in zip(*columns.values(), strict=True)])
+    if per_keyframe:
+        write_diagnostics(run.path("diagnostics.csv"), est, per_keyframe)
     write_metrics(run.path("metrics.json"), metrics)
     plots = [plot_plate_trajectory(est_plate, gt_plate, label, run.path("plots/trajectory.png"),
                                    hull=rec.hull, objects=rec.objects)]

@@ -15,7 +15,7 @@ from threadpoolctl import threadpool_limits
 
 from hullslam import HullSlamError
 from hullslam.backend import make_backend
-from hullslam.config.backend import Isam2Config
+from hullslam.config.backend import Isam2Config, ParticleFilterConfig
 from hullslam.config.base import dump_yaml
 from hullslam.evaluation.compare import compare_runs
 from hullslam.evaluation.metrics import write_metrics
@@ -31,6 +31,7 @@ from hullslam.io.run import RunWriter, machine_load, peak_memory_mb
 from hullslam.pipeline import sources as src
 from hullslam.pipeline.config import SOURCE_NAMES, ExperimentConfig, FrontendConfig
 from hullslam.pipeline.dataset import Dataset, open_dataset
+from hullslam.pipeline.graph import run_graph
 from hullslam.pipeline.loop import (
     BackendRun,
     EveryNthFrame,
@@ -89,12 +90,12 @@ def _backend_run(member: src.Member, sources: tuple[str, ...], dataset: Dataset,
     """The member's back-end on the dataset, with its own random stream (seeded from the
     experiment's seed and its index among the back-ends)."""
     bcfg = member.config.backend
-    if isinstance(bcfg, Isam2Config) and "imu" in sources and dataset.hull is None and \
-            bcfg.imu.gravity:
+    if isinstance(bcfg, Isam2Config | ParticleFilterConfig) and "imu" in sources and \
+            dataset.hull is None and bcfg.imu.gravity:
         # Gravity is -z of the ship frame; without the hull the world is the plate frame.
         bcfg = bcfg.model_copy(update={"imu": bcfg.imu.model_copy(update={"gravity": False})})
-        notes.append("no hull.yaml: the IMU gravity-direction factor is off (the world is "
-                     "the plate frame)")
+        notes.append(f"no hull.yaml: the IMU gravity direction is off for {member.label} (the "
+                     "world is the plate frame)")
     seed = member.config.seed if member.config.seed is not None else (dataset.seed or 0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     stages = {n: _frontend(n, member.config, dataset) for n in sources
@@ -114,10 +115,15 @@ def run_experiment(config: ExperimentConfig, out: Path | str,
     itself holds config.yaml, run.json (the shared stages) and the comparison of the runs
     (what ``hullslam compare RUN/runs/*`` writes). RUN appears only when complete.
 
+    A ``dataset: {gtsam: FILE}`` streams that file's constraints into the back-ends instead
+    (``hullslam.pipeline.graph.run_graph``).
+
     base_dir: the experiment file's folder, against which relative dataset paths resolve.
     Returns a summary (one line per back-end). Raises HullSlamError for what the user can fix,
     at start-up where possible (an enabled source a back-end would drop, both or no datasets).
     """
+    if config.dataset.gtsam is not None:  # a constraint file: no sensors, no front-ends
+        return run_graph(config, out, progress)
     config = config.model_copy(update={"dataset": config.dataset.resolved(base_dir)})
     members = src.members(config)
     with threads(config.frontend.threads), RunWriter(out) as run:
