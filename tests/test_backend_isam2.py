@@ -274,3 +274,41 @@ def test_depth_offset_is_estimated_from_a_known_start():
     assert be.depth_bias_m == pytest.approx(offset, abs=0.04)
     assert folded.depth_bias_m is None
     assert err_with < 0.5 * err_folded
+
+
+class _FailingRelinearisation:
+    """An ISAM2 whose first update of one keyframe goes in and whose extra update then fails,
+    as gtsam's IndeterminantLinearSystemException does when relinearising."""
+
+    def __init__(self, isam):
+        self._isam, self.failed = isam, False
+
+    def update(self, *args):
+        if not args and not self.failed:
+            self.failed = True
+            raise RuntimeError("Indeterminant linear system detected while working near x2")
+        return self._isam.update(*args)
+
+    def __getattr__(self, name):
+        return getattr(self._isam, name)
+
+
+def test_a_failed_update_after_the_keyframe_went_in_rolls_it_back_and_keeps_it_by_a_prior():
+    """The keyframe's variables are already in iSAM2 when its second update fails: the
+    rebuild leaves them out, so the weak-prior fallback can insert the keyframe again (it
+    raised "key already exists" before)."""
+    wTb = [np.eye(4) for _ in range(4)]
+    for k in range(4):
+        wTb[k][0, 3] = 0.1 * k
+    cov = np.diag([1e-6] * 3 + [1e-4] * 3)
+    be = make_backend(Isam2Config(updates_per_keyframe=2), BackendContext())
+    for k in range(4):
+        if k == 2:
+            be._isam = _FailingRelinearisation(be._isam)
+        be.add(Keyframe(k, float(k)), [PosePrior(0, wTb[0], TIGHT)] if k == 0 else
+               [Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k], cov, "sonar")])
+    assert [w.key for w in be.warnings] == [2]
+    assert "update failed" in be.warnings[0].message
+    est = be.estimate()
+    assert est.keys.tolist() == [0, 1, 2, 3]
+    np.testing.assert_allclose(est.wTb[1], wTb[1], atol=1e-3)

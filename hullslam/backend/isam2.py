@@ -599,9 +599,13 @@ class Isam2Backend:
         self._initial.insert(values)
 
     def _rebuild(self) -> None:
-        """A fresh iSAM2 from the accepted factors, at the last good estimate."""
+        """A fresh iSAM2 from the accepted factors, at the last good estimate of their
+        variables (a failed update may already hold the rolled-back keyframe's: they go)."""
         try:
             current = self._isam.calculateEstimate()
+            for key in current.keys():
+                if not self._initial.exists(key):
+                    current.erase(key)
         except RuntimeError:
             current = self._initial
         self._isam = self._new_isam()
