@@ -3,8 +3,9 @@
 # optimisation of the same constraints (RUN/batch/). Known association (the file's ids) and
 # the filter's own maximum-likelihood association against those ids (precision, recall).
 #   hullslam run configs/experiments/victoria_park.yaml --out runs/victoria_park
-# iSAM2 is not in the list: on this file it stops at pose 1069 (experiments/victoria_park/
-# RESULTS.md says why). Study and numbers: experiments/victoria_park/.
+# iSAM2 is not in the list: its hull landmarks (3-D points) are unconstrained in z on this
+# planar file, and 31 of its updates fail (each keyframe kept by a weak prior; 9 m from the
+# batch optimum, 11 min): experiments/victoria_park/RESULTS.md. Study and numbers there.
 name: victoria_park
 seed: 0
 dataset: {gtsam: victoria_park.txt}
