@@ -26,23 +26,12 @@ from hullslam.backend.base import (
 )
 from hullslam.config.backend import DeadReckoningConfig, OdometryOnlyConfig
 from hullslam.constraints import Constraint, Keyframe, Odometry, PosePrior
-from hullslam.geometry.se3 import inverse
+from hullslam.geometry.se3 import adjoint, inverse
 
 FALLBACK_SIGMAS = np.array([0.5, 0.5, 0.5, 5.0, 5.0, 5.0])  # rad, m: a keyframe not chained
 # The front-end of the current system (thesis eq. 7-1: min of the wheel speeds, gyro heading),
 # which the dead-reckoning baseline needs whatever the source switches say.
 OWN_SOURCE = "dead_reckoning"
-
-
-def adjoint(T: np.ndarray) -> np.ndarray:
-    """Adjoint (6, 6) of a pose in GTSAM order (rotation first): [[R, 0], [t^ R, R]]."""
-    R, t = T[:3, :3], T[:3, 3]
-    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-    A = np.zeros((6, 6))
-    A[:3, :3] = R
-    A[3:, 3:] = R
-    A[3:, :3] = tx @ R
-    return A
 
 
 class OdometryOnly:

@@ -22,20 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hullslam.geometry.se3 import skew, wrap_angle
 from hullslam.hull.surface import Hull
-
-
-def wrap(angle: np.ndarray) -> np.ndarray:
-    """Angles wrapped to [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices (..., 3, 3) of vectors (..., 3): skew(a) @ b = a x b."""
-    v = np.asarray(v, dtype=float)
-    S = np.zeros((*v.shape[:-1], 3, 3))
-    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    return S - np.swapaxes(S, -1, -2)
 
 
 def _yaw_matrix(psi: np.ndarray) -> np.ndarray:
@@ -84,7 +72,7 @@ class _Chart:
         """States kept inside the chart's domain (s, g within ``bounds``), heading wrapped."""
         (s0, s1), (g0, g1) = self.bounds
         return np.stack([np.clip(x[..., 0], s0, s1), np.clip(x[..., 1], g0, g1),
-                         wrap(x[..., 2])], axis=-1)
+                         wrap_angle(x[..., 2])], axis=-1)
 
     def lift_points(self, sg: np.ndarray) -> np.ndarray:
         """World points (..., 3) of chart points sg (..., 2)."""

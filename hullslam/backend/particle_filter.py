@@ -76,7 +76,7 @@ from hullslam.backend.base import (
     describe,
     invalid_reason,
 )
-from hullslam.backend.chart import HullChart, PlaneChart, skew, sonar_bearing_range, wrap
+from hullslam.backend.chart import HullChart, PlaneChart, sonar_bearing_range
 from hullslam.backend.imu import PreintegratedRotation, preintegrate_rotation
 from hullslam.backend.wheels import white_wheel_cov
 from hullslam.config.backend import ParticleFilterConfig
@@ -93,7 +93,7 @@ from hullslam.constraints import (
     Odometry,
     PosePrior,
 )
-from hullslam.geometry.se3 import inverse, planar
+from hullslam.geometry.se3 import inverse, planar, skew, wrap_angle
 from hullslam.hull.objects import HullObject
 from hullslam.types import Metric
 
@@ -239,7 +239,7 @@ def assimilate(blocks: Sequence[_Block], x_lin: np.ndarray, mu: np.ndarray, Sigm
     for b in blocks:
         m = b.r.shape[1]
         dx = mu - x_lin
-        dx[:, 2] = wrap(dx[:, 2])
+        dx[:, 2] = wrap_angle(dx[:, 2])
         innov = b.r - np.einsum("nij,nj->ni", b.H, dx)
         SHt = Sigma @ np.swapaxes(b.H, -1, -2)
         C = b.H @ SHt + b.S
@@ -767,7 +767,7 @@ class ParticleFilter:
         wTb = np.asarray(c.wTb, dtype=float)
         x_meas = chart.project(wTb[:3, :3], wTb[:3, 3])
         r = x_meas - x_lin
-        r[:, 2] = wrap(r[:, 2])
+        r[:, 2] = wrap_angle(r[:, 2])
         A = _chart_rotation(x_lin[:, 2])
         S = A @ np.asarray(c.cov, dtype=float)[np.ix_(PLANAR, PLANAR)] @ np.swapaxes(A, -1, -2)
         return _Block(r, np.broadcast_to(np.eye(3), (self.n, 3, 3)), S)
@@ -819,7 +819,7 @@ class ParticleFilter:
         chart = self._require_chart()
         z, H_xi, H_p = sonar_bearing_range(R, t, self.bTs, chart.lift_points(lm))
         Hl = H_p @ chart.point_axes(lm)
-        r = np.stack([wrap(c.bearing_rad - z[:, 0]), c.range_m - z[:, 1]], axis=-1)
+        r = np.stack([wrap_angle(c.bearing_rad - z[:, 0]), c.range_m - z[:, 1]], axis=-1)
         S = Hl @ P @ np.swapaxes(Hl, -1, -2) + np.asarray(c.cov, dtype=float)
         return r, H_xi @ J, S
 
@@ -855,7 +855,7 @@ class ParticleFilter:
         else:
             ratio = max(-1.0, min(1.0, -tbs[2] / amp))
             sols = (phi + math.acos(ratio), phi - math.acos(ratio))
-            elev = min(sols, key=lambda e: abs(wrap(e)))
+            elev = min(sols, key=lambda e: abs(wrap_angle(e)))
         ce = math.cos(elev)
         p_b = Rbs @ (c.range_m * np.array([ce * cb, ce * sb, math.sin(elev)])) + tbs
         A = _chart_rotation(x[:, 2])[:, :2, :2]
@@ -866,7 +866,7 @@ class ParticleFilter:
             Hl = H_p @ chart.point_axes(lm)
             ok = np.abs(np.linalg.det(Hl)) > 1e-9
             e = z_obs - z
-            e[:, 0] = wrap(e[:, 0])
+            e[:, 0] = wrap_angle(e[:, 0])
             step = np.linalg.solve(np.where(ok[:, None, None], Hl, np.eye(2)), e[..., None])[..., 0]
             lm = lm + step * ok[:, None]
         return lm
@@ -969,7 +969,7 @@ class ParticleFilter:
         lm, P = self.lm_mu[rows, j], self.lm_P[rows, j]
         z, _, H_p = sonar_bearing_range(R[rows], t[rows], self.bTs, chart.lift_points(lm))
         Hl = H_p @ chart.point_axes(lm)
-        r = np.stack([wrap(c.bearing_rad - z[:, 0]), c.range_m - z[:, 1]], axis=-1)
+        r = np.stack([wrap_angle(c.bearing_rad - z[:, 0]), c.range_m - z[:, 1]], axis=-1)
         PHt = P @ np.swapaxes(Hl, -1, -2)
         S = Hl @ PHt + np.asarray(c.cov, dtype=float)
         K = PHt @ _chol_solve(S, r)[0]
@@ -1171,7 +1171,7 @@ def _mean_state(x: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 def _cloud_cov(x: np.ndarray, w: np.ndarray, mean: np.ndarray) -> np.ndarray:
     d = x - mean
-    d[:, 2] = wrap(d[:, 2])
+    d[:, 2] = wrap_angle(d[:, 2])
     return np.einsum("n,ni,nj->ij", w, d, d)
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from hullslam import HullSlamError
 from hullslam.constraints import Odometry
+from hullslam.geometry.se3 import wrap_angle
 from hullslam.trajectory import Trajectory
 
 PLANAR = [3, 4, 2]  # (x, y, yaw) in the Pose3 tangent order (rx, ry, rz, tx, ty, tz)
@@ -68,10 +69,6 @@ class PlanarErrors:
         return self.error / self.sigma
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def planar_errors(constraints: Sequence[Odometry], truth: Trajectory) -> PlanarErrors:
     """Errors of odometry constraints against the true poses at the keyframes.
 
@@ -112,11 +109,12 @@ def planar_errors(constraints: Sequence[Odometry], truth: Trajectory) -> PlanarE
     c1, s1 = np.cos(yaw[k1]), np.sin(yaw[k1])
     d = xy[k2] - xy[k1]
     true_x, true_y = c1 * d[:, 0] + s1 * d[:, 1], -s1 * d[:, 0] + c1 * d[:, 1]
-    true_yaw = _wrap(yaw[k2] - yaw[k1])
+    true_yaw = wrap_angle(yaw[k2] - yaw[k1])
     meas_yaw = np.arctan2(T[:, 1, 0], T[:, 0, 0])
     ex, ey = T[:, 0, 3] - true_x, T[:, 1, 3] - true_y
     c2, s2 = np.cos(true_yaw), np.sin(true_yaw)
-    error = np.column_stack([c2 * ex + s2 * ey, -s2 * ex + c2 * ey, _wrap(meas_yaw - true_yaw)])
+    error = np.column_stack([c2 * ex + s2 * ey, -s2 * ex + c2 * ey,
+                             wrap_angle(meas_yaw - true_yaw)])
     return PlanarErrors(k1, k2, error, cov, np.hypot(true_x, true_y), true_yaw)
 
 

@@ -62,8 +62,16 @@ def yaw_of(T: np.ndarray) -> np.ndarray:
 
 
 def skew(a: np.ndarray) -> np.ndarray:
-    """[a]x, the cross-product matrix (3, 3) of a (3,)."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    """[a]x, the cross-product matrices (..., 3, 3) of vectors (..., 3): skew(a) @ b = a x b."""
+    a = np.asarray(a, dtype=float)
+    S = np.zeros((*a.shape[:-1], 3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -a[..., 2], a[..., 1], -a[..., 0]
+    return S - np.swapaxes(S, -1, -2)
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def adjoint(T: np.ndarray) -> np.ndarray:

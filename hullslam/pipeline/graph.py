@@ -36,6 +36,7 @@ from hullslam.constraints import Keyframe, PosePrior
 from hullslam.evaluation.estimates import write_landmarks_csv
 from hullslam.evaluation.metrics import write_metrics
 from hullslam.frontend.base import KeyframeEvent
+from hullslam.geometry.se3 import wrap_angle
 from hullslam.io.run import RunWriter
 from hullslam.pipeline.config import SOURCE_NAMES, DatasetConfig, ExperimentConfig
 from hullslam.pipeline.loop import BackendRun, Progress, no_progress, run_backends
@@ -128,7 +129,7 @@ def _write_backend(run: RunWriter, folder: str, config: ExperimentConfig, backen
     est = backend.estimate()
     poses = planar(est.wTb)
     d = np.linalg.norm(poses[:, :2] - batch.poses[:, :2], axis=1)
-    yaw = np.abs((poses[:, 2] - batch.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    yaw = np.abs(wrap_angle(poses[:, 2] - batch.poses[:, 2]))
     metrics = {"n_keyframes": Metric(len(poses), ""),
                "traj_rmse_vs_batch_m": Metric(float(np.sqrt(np.mean(d ** 2))), "m"),
                "traj_max_vs_batch_m": Metric(float(d.max()), "m"),
