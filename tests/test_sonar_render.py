@@ -254,3 +254,66 @@ def test_image_contract_and_native_size():
     fr = ren.render(100.0, 5.0, 0.0, 0.0, np.random.default_rng(0))
     assert fr.image.shape == (1666, 768) and fr.image.dtype == np.uint8
     assert fr.image.max() > 0
+
+
+def speckle(ren, s, g, seed=0):
+    """The renderer's speckle alone at a robot pose heading +s (no image formation)."""
+    return ren._speckle(s, g, 1.0, 0.0, np.random.default_rng(seed))
+
+
+def range_lag(a, b, rows=slice(150, 400), cols=slice(100, 156)):
+    """Sub-bin lag (rows) of b against a along range: the equiangular (V-shaped) fit through
+    the correlation peak and its neighbours."""
+    x, y = np.log(a), np.log(b)
+    c = [np.corrcoef(x[rows, cols].ravel(),
+                     y[rows.start - k:rows.stop - k, cols].ravel())[0, 1] for k in (-1, 0, 1, 2)]
+    k = int(np.argmax(c[1:3])) + 1
+    return k - 1 + (c[k + 1] - c[k - 1]) / (2 * (c[k] - min(c[k - 1], c[k + 1])))
+
+
+def test_hull_fixed_speckle_translates_by_sub_bin_motion():
+    # 0.3 range bin straight ahead on the flat bottom: the hull-fixed speckle of the centre
+    # beams moves 0.3 rows nearer. (One Gamma value per hull cell of one bin, looked up at
+    # the bin centre, keeps 70 % of the bins and moves 30 % by a whole bin: lag 0.21.)
+    ren = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 1.0})
+    dr = ren.sonar.geometry().range_resolution_m
+    a = speckle(ren, 60.0, 30.0)
+    lags = [range_lag(a, speckle(ren, 60.0 + f * dr, 30.0)) for f in (0.3, 0.7, 1.0, 1.3)]
+    assert lags == pytest.approx([0.3, 0.7, 1.0, 1.3], abs=0.04)
+
+
+def test_speckle_is_gamma_of_looks_with_unit_mean_at_every_range():
+    for looks, keep in ((1.0, 0.7), (1.0, 1.0), (4.0, 0.5), (2.0, 0.0)):
+        ren = make(sonar={"speckle_looks": looks, "speckle_persistence": keep})
+        x = np.stack([speckle(ren, 60.0 + 0.37 * k, 30.0, seed=k) for k in range(6)])
+        x = x[:, 20:, 10:-10]  # rows beyond where the beams meet the hull
+        assert x.mean() == pytest.approx(1.0, abs=0.03)
+        assert x.var() == pytest.approx(1.0 / looks, rel=0.08)
+        bands = x.reshape(6, 4, -1, x.shape[2]).mean(axis=(0, 2, 3))  # four range bands
+        assert bands == pytest.approx(1.0, abs=0.06)
+
+
+def test_neighbouring_beams_are_correlated_like_the_beam_overlap():
+    # Intensity correlation of a Gaussian beam pattern (amplitude sigma = sqrt 2 x the
+    # intensity's) at one beam spacing: exp(-d^2 / (2 sigma^2)); the default 256 beams over
+    # 130 deg, 1 deg beams: 0.70.
+    sig = np.sqrt(2.0) * 1.0 / 2.3548
+    d = 130.0 / 255
+    expect = np.exp(-(d * d) / (2 * sig * sig))
+    ren = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 0.0})
+    x = speckle(ren, 60.0, 30.0)[50:, 20:-20]
+    assert np.corrcoef(x[:, :-1].ravel(), x[:, 1:].ravel())[0, 1] == pytest.approx(expect,
+                                                                                  abs=0.03)
+    assert np.corrcoef(x[:, :-3].ravel(), x[:, 3:].ravel())[0, 1] < 0.1
+    fixed = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 1.0})
+    y = speckle(fixed, 60.0, 30.0)[250:, 20:-20]  # far range: beams wider than the field
+    assert np.corrcoef(y[:, :-1].ravel(), y[:, 1:].ravel())[0, 1] == pytest.approx(expect,
+                                                                                  abs=0.1)
+
+
+def test_speckle_is_seeded():
+    a, b = make(sonar={"speckle_looks": 1.0}), make(sonar={"speckle_looks": 1.0})
+    other = make(sonar={"speckle_looks": 1.0}, seed=7)
+    np.testing.assert_array_equal(speckle(a, 60.0, 30.0, 3), speckle(b, 60.0, 30.0, 3))
+    assert not np.array_equal(speckle(a, 60.0, 30.0, 3), speckle(a, 60.0, 30.0, 4))
+    assert not np.array_equal(speckle(a, 60.0, 30.0, 3), speckle(other, 60.0, 30.0, 3))

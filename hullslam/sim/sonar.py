@@ -26,7 +26,10 @@ nothing; openings have reflectivity 0. Shadows: protruding samples (relief > 2 c
 beam, the elevation interval they cover from their range on; samples farther away inside it
 are shadowed. Then: azimuth blur (beam_width_deg), waterline reflections and reverberation,
 inhomogeneous insonification and beam stripes (fixed per renderer), additive noise floor and
-multiplicative gamma speckle (shape speckle_looks, mean 1), gain, clip and quantisation.
+multiplicative gamma speckle (shape speckle_looks, mean 1), gain, clip and quantisation. The
+speckle's hull-fixed part is a continuous complex scatterer field on the hull summed over each
+bin's resolution cell (the bin in range, the azimuth beam pattern), so it moves with the hull
+for sub-bin motion and neighbouring beams overlap (``SonarRenderer._build_speckle``).
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import sparse, special
+from scipy.ndimage import uniform_filter1d
 from scipy.signal import lfilter
 
 from hullslam import HullSlamError
@@ -52,7 +57,11 @@ RANGE_MARGIN_M = 0.5  # extra grid ranges beyond range_max_m (curved hull)
 COARSE = (8, 2)  # grid stride (range, bearing) on which the smooth fouling is evaluated
 HULL_LUT_M = 0.001  # girth step of the section look-up table (nearest entry)
 WAVE_AMPLITUDE_M = 0.25
-SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed speckle variates, indexed by a hash of the cell
+SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed scatterer variates, indexed by a hash of the node
+SPECKLE_SUB_RANGE = 2  # samples of the scatterer field per range bin (the bin integrates them)
+SPECKLE_FIELD_SIGMA = 1.0  # Gaussian smoothing of the scatterer lattice, nodes
+SPECKLE_CALIBRATION_FRAMES = 12  # fields that measure the normalisation of the hull-fixed part
+EXP_TABLE_MAX = 40.0  # exponential variates beyond this (probability 4e-18) are clipped
 REVERB_LENGTH_M = 0.8  # decay length of the wave reverberation tail
 
 
@@ -67,6 +76,21 @@ class SonarRender:
 
     image: np.ndarray
     visible_ids: tuple[str, ...]
+
+
+def _field_ksize() -> int:
+    return 2 * int(np.ceil(3.0 * SPECKLE_FIELD_SIGMA)) + 1
+
+
+def _exp_to_gamma_table(shape: float) -> tuple[np.ndarray, np.ndarray]:
+    """Quantile map from a unit exponential variate x to a Gamma(shape) variate (x, y)."""
+    x = np.linspace(0.0, EXP_TABLE_MAX, 16385)
+    y = special.gammainccinv(shape, np.exp(-x))
+    return x.astype(np.float32), y.astype(np.float32)
+
+
+def _gamma_of_exp(x: np.ndarray, table: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    return np.interp(x, *table).astype(np.float32)
 
 
 def _beam(el: np.ndarray, width_rad: float) -> np.ndarray:
@@ -131,50 +155,129 @@ class SonarRenderer:
 
     # --- pose-independent precomputation ---------------------------------------------------
     def _build_speckle(self, geo) -> None:
-        """The hull-fixed part of the speckle: Gamma(persistence * looks) variates, one per
-        hull cell of one range bin, looked up by a hash of the cell (no spatial period).
+        """The speckle's resolution cell, its hull-fixed scatterer field and its look-up tables.
 
-        Gamma(a) + Gamma(b) = Gamma(a + b), so with the per-frame Gamma((1 - persistence) *
-        looks) the speckle stays exactly Gamma(looks) distributed, with frame-to-frame
-        correlation ``persistence`` wherever a bin sees the same hull cell again.
+        Each bin's echo is the coherent sum of the hull's scatterers over its resolution cell:
+        the bin in range (``SPECKLE_SUB_RANGE`` samples, a box) times the azimuth beam pattern
+        (Gaussian amplitude whose intensity has the -3 dB full width ``beam_width_deg``), so
+        neighbouring beams are as correlated as their overlap makes them. The hull-fixed part
+        is a complex Gaussian field on the hull: a lattice of complex normal variates every
+        range bin (looked up by a hash of the lattice node: no spatial period), smoothed by a
+        Gaussian of one node and interpolated bilinearly, so it moves with the hull
+        continuously. It is sampled at sub-beam bearings (``n_sub_beams`` per beam, at most one
+        node apart at the far range), summed over the resolution cell, and its intensity (an
+        exponential variate) is mapped to Gamma(persistence * looks) by its quantiles. The
+        per-frame part, Gamma((1 - persistence) * looks), is white in range and filtered by the
+        same beam pattern across beams. Gamma(a) + Gamma(b) = Gamma(a + b): the speckle is
+        Gamma(looks) / looks at every bin, with frame-to-frame correlation ``persistence``
+        wherever a bin sees the same hull again.
         """
         looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
-        self._speckle_table = None
-        if keep > 0:
-            self._speckle_table = self.rng.standard_gamma(keep * looks,
-                                                          size=1 << SPECKLE_TABLE_BITS,
-                                                          dtype=np.float32)
-            self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
-        # Plate position (body frame) of every bin centre, where its speckle cell lies.
-        p_s, _, _ = self._plate(np.maximum(geo.ranges_m, 1e-3), geo.bearings_rad)
-        ub, vb = self._body_uv(p_s)
-        self._bin_u, self._bin_v = ub.astype(np.float32), vb.astype(np.float32)
+        sigma = np.sqrt(2.0) * np.deg2rad(self.sonar.beam_width_deg) / 2.3548  # amplitude, rad
+        half = max(1, int(np.ceil(3.0 * sigma / self.dth)))  # beams each side of a beam
+        k = np.exp(-0.5 * (np.arange(-half, half + 1) * self.dth / sigma) ** 2)
+        self._fresh_kernel = (k / np.sqrt(np.sum(k * k))).astype(np.float32)[None, :]
+        self._fresh_table = _exp_to_gamma_table((1.0 - keep) * looks) if keep < 1.0 else None
+        self._fixed_table = None
+        if keep <= 0:
+            return
+        self._fixed_table = _exp_to_gamma_table(keep * looks)
+        # Real and imaginary parts of the scatterers, E |c|^2 = 1.
+        self._speckle_field = self.rng.standard_normal((2, 1 << SPECKLE_TABLE_BITS),
+                                                       dtype=np.float32) * np.float32(0.5**0.5)
+        self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
+        a = self.dr  # lattice spacing of the scatterer field
+        n_sub = int(np.ceil((self.r0 + self.nr * self.dr) * self.dth / a))
+        n_sub += 1 - n_sub % 2  # odd: a sub-beam bearing on every beam's axis
+        self.n_sub_beams = n_sub
+        nr_sub = SPECKLE_SUB_RANGE
+        r = self.r0 + (np.arange(self.nr * nr_sub) + 0.5) / nr_sub * self.dr - 0.5 * self.dr
+        q = np.arange((self.nb + 2 * half) * n_sub)
+        off = (q - half * n_sub - (n_sub - 1) / 2) / n_sub  # in beams from beam 0's axis
+        th = self.theta0 - off * self.dth
+        p_s, _, _ = self._plate(np.maximum(r, 1e-3), th)
+        u, v = self._body_uv(p_s)
+        self._sp_u, self._sp_v = u.astype(np.float32), v.astype(np.float32)
+        edge = np.zeros(u.shape, bool)
+        edge[[0, -1], :] = True
+        edge[:, [0, -1]] = True
+        self._sp_outline = (u[edge], v[edge])
+        # Beam pattern (amplitude) of every beam over the sub-beam bearings.
+        d = off[None, :] - np.arange(self.nb)[:, None]
+        w = np.exp(-0.5 * (d * self.dth / sigma) ** 2) * (np.abs(d) <= half)
+        self._beam_weights = sparse.csr_matrix(w.astype(np.float32))
+        # Expected |sum|^2 of every bin: the field's covariance is C0 exp(-d^2 / (4 a^2)) for
+        # Gaussian smoothing of sigma = one node (C0 = the kernel's sum of squares), separable
+        # along range and across it on the locally orthogonal polar grid.
+        k1 = cv2.getGaussianKernel(_field_ksize(), SPECKLE_FIELD_SIGMA).ravel()
+        c0 = float(np.sum(k1 * k1)) ** 2
+        rho2 = 4.0 * (SPECKLE_FIELD_SIGMA * a) ** 2
+        mid = half * n_sub + (n_sub - 1) // 2 + n_sub * np.arange(self.nb)  # beam axes
+        ur = u[:, mid].reshape(self.nr, nr_sub, self.nb)
+        vr = v[:, mid].reshape(self.nr, nr_sub, self.nb)
+        d2 = (ur[:, :, None] - ur[:, None]) ** 2 + (vr[:, :, None] - vr[:, None]) ** 2
+        var_r = np.exp(-d2 / rho2).sum(axis=(1, 2))  # box of nr_sub samples, weights 1
+        centre = np.arange(self.nr) * nr_sub + (nr_sub - 1) // 2
+        step2 = ((u[centre][:, mid + 1] - u[centre][:, mid]) ** 2
+                 + (v[centre][:, mid + 1] - v[centre][:, mid]) ** 2)
+        wk = np.exp(-0.5 * (np.arange(-half * n_sub, half * n_sub + 1) / n_sub * self.dth
+                            / sigma) ** 2)
+        var_t = np.zeros_like(step2)
+        for m in range(wk.size):  # lag m between sub-beam bearings, counted both ways
+            var_t += (1 + (m > 0)) * np.dot(wk[: wk.size - m], wk[m:]) * np.exp(
+                -(m * m) * step2 / rho2)
+        self._fixed_var = (c0 * var_r * var_t).astype(np.float32)
+        # The bilinear interpolation between nodes lowers the variance by a share that the
+        # model above leaves out: measured per range row on SPECKLE_CALIBRATION_FRAMES fields
+        # far apart on the hull (independent nodes), averaged over the beams, smoothed in range.
+        cal = np.mean([self._fixed_intensity(1000.0 + 53.3 * k, 7.1 * k, 1.0, 0.0)
+                       for k in range(SPECKLE_CALIBRATION_FRAMES)], axis=0)
+        ratio = uniform_filter1d(cal[:, half:-half].mean(axis=1), 33, mode="nearest")
+        self._fixed_var *= ratio[:, None].astype(np.float32)
 
     def _speckle(self, s_m: float, g_m: float, cy: float, sy: float,
                  rng: np.random.Generator) -> np.ndarray:
         """Speckle (n_range_bins, n_beams), Gamma(looks) / looks, mean 1."""
-        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
-        shape = self._bin_u.shape
-        if keep >= 1.0:
-            fresh = np.float32(0.0)
-        elif keep == 0.0 and looks == 1.0:  # shape 1 is exponential, which numpy draws faster
-            fresh = rng.standard_exponential(size=shape, dtype=np.float32)
-        else:
-            fresh = rng.standard_gamma((1.0 - keep) * looks, size=shape, dtype=np.float32)
-        if self._speckle_table is None:
-            return fresh * np.float32(1.0 / looks)
-        s = s_m + cy * self._bin_u - sy * self._bin_v
-        g = g_m + sy * self._bin_u + cy * self._bin_v
-        inv_cell = np.float32(1.0 / self.dr)
-        i = np.floor(s * inv_cell).astype(np.int32).view(np.uint32)
-        j = np.floor(g * inv_cell).astype(np.int32).view(np.uint32)
-        # A 32-bit multiply-xorshift hash of the cell; its top bits index the table.
-        h = (i * np.uint32(0x9E3779B1)) ^ (j * np.uint32(0x85EBCA77)) ^ self._speckle_key
+        out = np.zeros((self.nr, self.nb), np.float32)
+        if self._fresh_table is not None:
+            half = self._fresh_kernel.shape[1] // 2
+            z = rng.standard_normal((self.nr, self.nb + 2 * half, 2), dtype=np.float32)
+            z = cv2.filter2D(z, -1, self._fresh_kernel)[:, half:half + self.nb]
+            out += _gamma_of_exp(0.5 * (z[..., 0] ** 2 + z[..., 1] ** 2), self._fresh_table)
+        if self._fixed_table is not None:
+            out += _gamma_of_exp(self._fixed_intensity(s_m, g_m, cy, sy), self._fixed_table)
+        return out * np.float32(1.0 / self.sonar.speckle_looks)
+
+    def _fixed_intensity(self, s_m: float, g_m: float, cy: float, sy: float) -> np.ndarray:
+        """|hull-fixed field summed over each bin's resolution cell|^2 / its expectation."""
+        a = self.dr
+        ou, ov = self._sp_outline
+        pad = _field_ksize() // 2 + 3
+        s_out, g_out = s_m + cy * ou - sy * ov, g_m + sy * ou + cy * ov
+        i0 = int(np.floor(s_out.min() / a)) - pad
+        j0 = int(np.floor(g_out.min() / a)) - pad
+        i1 = int(np.floor(s_out.max() / a)) + pad
+        j1 = int(np.floor(g_out.max() / a)) + pad
+        ii = np.arange(i0, i1 + 1, dtype=np.int64).astype(np.uint32)[:, None]
+        jj = np.arange(j0, j1 + 1, dtype=np.int64).astype(np.uint32)[None, :]
+        # A 32-bit multiply-xorshift hash of the node; its top bits index the table.
+        h = (ii * np.uint32(0x9E3779B1)) ^ (jj * np.uint32(0x85EBCA77)) ^ self._speckle_key
         h ^= h >> np.uint32(15)
         h *= np.uint32(0x2C1B3C6D)
         h ^= h >> np.uint32(12)
-        fixed = self._speckle_table[h >> np.uint32(32 - SPECKLE_TABLE_BITS)]
-        return (fixed + fresh) * np.float32(1.0 / looks)
+        node = h >> np.uint32(32 - SPECKLE_TABLE_BITS)
+        ksz = _field_ksize()
+        # Lattice coordinates of every sample, relative to the tile's first node.
+        inv = np.float32(1.0 / a)
+        map_s = (np.float32(s_m / a - i0) + (cy * inv) * self._sp_u - (sy * inv) * self._sp_v)
+        map_g = (np.float32(g_m / a - j0) + (sy * inv) * self._sp_u + (cy * inv) * self._sp_v)
+        amp = []
+        for table in self._speckle_field:  # real, imaginary part (one channel: cv2's fast path)
+            lattice = cv2.GaussianBlur(np.take(table, node), (ksz, ksz), SPECKLE_FIELD_SIGMA)
+            f = cv2.remap(lattice, map_g, map_s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+            f = f.reshape(self.nr, SPECKLE_SUB_RANGE, -1).sum(axis=1)
+            amp.append(self._beam_weights @ f.T)
+        return (amp[0] ** 2 + amp[1] ** 2).T / self._fixed_var
 
     def _plate(self, r: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, ...]:
         """Where the rays (r, theta) meet the flat plate z_B = 0 (grids of r x theta).
