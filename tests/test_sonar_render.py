@@ -274,7 +274,7 @@ def range_lag(a, b, rows=slice(150, 400), cols=slice(100, 156)):
 def test_hull_fixed_speckle_translates_by_sub_bin_motion():
     # 0.3 range bin straight ahead on the flat bottom: the hull-fixed speckle of the centre
     # beams moves 0.3 rows nearer. (One Gamma value per hull cell of one bin, looked up at
-    # the bin centre, keeps 70 % of the bins and moves 30 % by a whole bin: lag 0.21.)
+    # the bin centre, keeps 70 % of the bins and moves 30 % by a whole bin: lag 0.23.)
     ren = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 1.0})
     dr = ren.sonar.geometry().range_resolution_m
     a = speckle(ren, 60.0, 30.0)

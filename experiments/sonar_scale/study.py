@@ -12,12 +12,11 @@ split by
 - ``shift``: shift size: frame 2 at frame 1's pose moved straight ahead by d (pure
   translation, no rotation), d from 0.5 to 9 cm: a fixed pattern common to both frames pulls
   the estimate towards zero by a share that falls with d;
-- ``sim``: simulator factors: speckle persistence, the size of the hull-fixed speckle cell,
-  speckle blurred across beams like the scene (the beam's azimuth width), texture contrast,
-  the fixed gain patterns, sonar tilt and height, n_f; and a continuous ("smooth") hull-fixed
-  speckle (``StudyRenderer``) against the renderer's cells;
-- ``pull``: what is left with the smooth speckle, 2 cm straight ahead: the spectral weight's
-  width, the taper, the coherence weight, frames low-passed across beams.
+- ``sim``: simulator factors: speckle persistence, texture contrast, the fixed gain patterns,
+  sonar tilt and height, n_f;
+- ``pull``: the pull towards zero, 2 cm straight ahead on the hull-fixed speckle alone
+  (persistence 1): the spectral weight's width, the taper, the coherence weight, frames
+  low-passed across beams; then the mission's pairs.
 
 The bias of a group of pairs is sum(measured x - true x) / sum(true x) (the distance error of
 chaining them), with its standard error from the pairs' spread.
@@ -42,7 +41,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from scipy import stats
 
 from hullslam.config import ScenarioConfig, load_config
 from hullslam.config.registration import DefaultPreset, Preset
@@ -51,7 +49,7 @@ from hullslam.geometry import se3
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.sim.appearance import Appearance
 from hullslam.sim.scenario import SimulatedMission, random_streams, simulate_mission
-from hullslam.sim.sonar import SPECKLE_TABLE_BITS, SonarRenderer
+from hullslam.sim.sonar import SonarRenderer
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -92,71 +90,6 @@ STEPS: dict[str, Preset] = {
 # the scene and its renderer
 
 
-class StudyRenderer(SonarRenderer):
-    """The renderer with its hull-fixed speckle changed, for the ``sim`` study only (a study
-    device, not a model of the sonar).
-
-    cell_factor: the hull-fixed speckle cell is this many range bins (the renderer: 1).
-    beam_blur: the speckle is blurred across beams like the scene (``blur_sigma`` beams).
-    smooth: the hull-fixed part is a continuous field instead of one value per cell: a
-    lattice of standard normal variates (spacing cell_factor bins, hashed like the renderer's
-    cells) interpolated bilinearly at each bin's plate point, renormalised to unit variance
-    and mapped to Gamma(persistence * looks) by its quantiles (a Gaussian copula): the same
-    one-point distribution as the renderer's, but it moves with the hull continuously.
-    """
-
-    cell_factor = 1.0
-    beam_blur = False
-    smooth = False
-
-    def _speckle(self, s_m, g_m, cy, sy, rng):  # noqa: ANN001, ANN202 (the base's signature)
-        if self.smooth:
-            x = self._smooth_speckle(s_m, g_m, cy, sy, rng)
-        else:
-            dr = self.dr
-            self.dr = dr * self.cell_factor
-            try:
-                x = super()._speckle(s_m, g_m, cy, sy, rng)
-            finally:
-                self.dr = dr
-        if self.beam_blur:
-            k = 2 * int(np.ceil(3 * self.blur_sigma)) + 1
-            x = cv2.GaussianBlur(x, (k, 1), self.blur_sigma, sigmaY=0)
-        return x
-
-    def _smooth_speckle(self, s_m, g_m, cy, sy, rng):  # noqa: ANN001, ANN202
-        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
-        shape = self._bin_u.shape
-        fresh = (rng.standard_gamma((1.0 - keep) * looks, size=shape, dtype=np.float32)
-                 if keep < 1.0 else np.float32(0.0))
-        if not hasattr(self, "_normals"):
-            self._normals = np.random.default_rng(int(self._speckle_key)).standard_normal(
-                1 << SPECKLE_TABLE_BITS).astype(np.float32)
-            q = (np.arange(4096) + 0.5) / 4096
-            self._q_normal = stats.norm.ppf(q).astype(np.float32)
-            self._q_gamma = stats.gamma.ppf(q, keep * looks).astype(np.float32)
-        cell = self.dr * self.cell_factor
-        fs = (s_m + cy * self._bin_u - sy * self._bin_v) / cell
-        fg = (g_m + sy * self._bin_u + cy * self._bin_v) / cell
-        i0, j0 = np.floor(fs), np.floor(fg)
-        a, b = (fs - i0).astype(np.float32), (fg - j0).astype(np.float32)
-        i0 = i0.astype(np.int32).view(np.uint32)
-        j0 = j0.astype(np.int32).view(np.uint32)
-        z = np.zeros(shape, np.float32)
-        w2 = np.zeros(shape, np.float32)
-        for di, dj, w in ((0, 0, (1 - a) * (1 - b)), (1, 0, a * (1 - b)), (0, 1, (1 - a) * b),
-                          (1, 1, a * b)):
-            h = ((i0 + np.uint32(di)) * np.uint32(0x9E3779B1)) ^ (
-                (j0 + np.uint32(dj)) * np.uint32(0x85EBCA77)) ^ self._speckle_key
-            h ^= h >> np.uint32(15)
-            h *= np.uint32(0x2C1B3C6D)
-            h ^= h >> np.uint32(12)
-            z += w * self._normals[h >> np.uint32(32 - SPECKLE_TABLE_BITS)]
-            w2 += w * w
-        fixed = np.interp(z / np.sqrt(w2), self._q_normal, self._q_gamma).astype(np.float32)
-        return (fixed + fresh) * np.float32(1.0 / looks)
-
-
 @dataclass(frozen=True)
 class Scene:
     mission: SimulatedMission
@@ -164,8 +97,7 @@ class Scene:
     geometry: SonarGeometry
 
 
-def make_scene(name: str, sonar: dict | None = None, world_fouling: dict | None = None,
-               cell_factor: float = 1.0, beam_blur: bool = False, smooth: bool = False
+def make_scene(name: str, sonar: dict | None = None, world_fouling: dict | None = None
                ) -> Scene:
     """The scenario's mission and renderer, with sonar-config and fouling fields changed."""
     cfg = load_config(ScenarioConfig, ROOT / "configs" / "scenarios" / f"{name}.yaml")
@@ -179,9 +111,8 @@ def make_scene(name: str, sonar: dict | None = None, world_fouling: dict | None 
     appearance = Appearance(cfg.world, mission.hull, mission.objects,
                             path=(mission.motion.t, mission.motion.s, mission.motion.g),
                             rng=rngs["world"])
-    renderer = StudyRenderer(cfg.sonar, mission.hull, mission.objects, appearance,
+    renderer = SonarRenderer(cfg.sonar, mission.hull, mission.objects, appearance,
                              rng=rngs["sonar"])
-    renderer.cell_factor, renderer.beam_blur, renderer.smooth = cell_factor, beam_blur, smooth
     return Scene(mission, renderer, cfg.sonar.geometry())
 
 
@@ -274,9 +205,10 @@ def yaw_bias_mdeg(rows: list[list[float]]) -> float:
 # the studies: each returns {label: rows}; labels "method|speckle|value" where they split
 
 
-# The speckle of the scenes: the renderer's, and a band-limited one (``StudyRenderer``, smooth,
-# correlated over 4 range bins = 7.7 cm, about one beam spacing at 8.6 m).
-SPECKLES = {"as simulated": {}, "smooth 4 bins": {"smooth": True, "cell_factor": 4.0}}
+# The speckle of the scenes: the renderer's (the study's earlier devices, a speckle cell of N
+# bins and a "smooth N bins" field, are gone with the renderer's cells; RESULTS.md keeps
+# their tables, made with the earlier renderer).
+SPECKLES = {"as simulated": {}}
 
 
 def study_steps(name: str, starts, seed):
@@ -319,17 +251,6 @@ SIM_CASES = {
     "as simulated": {},
     "speckle persistence 0.4": {"sonar": {"speckle_persistence": 0.4}},
     "speckle persistence 1.0": {"sonar": {"speckle_persistence": 1.0}},
-    "speckle cell 0.5 bin": {"cell_factor": 0.5},
-    "speckle cell 2 bins": {"cell_factor": 2.0},
-    "speckle cell 4 bins": {"cell_factor": 4.0},
-    "speckle blurred across beams": {"beam_blur": True},
-    "smooth speckle, 1 bin": {"smooth": True},
-    "smooth speckle, 2 bins": {"smooth": True, "cell_factor": 2.0},
-    "smooth speckle, 4 bins": {"smooth": True, "cell_factor": 4.0},
-    "smooth speckle, 4 bins, no gain patterns, no noise floor": {
-        "smooth": True, "cell_factor": 4.0,
-        "sonar": {"insonification_contrast": 0.0, "beam_stripe_contrast": 0.0,
-                  "noise_floor": 0.0}},
     "texture contrast 0.1": {"world_fouling": {"contrast": 0.1}},
     "texture contrast 0.6": {"world_fouling": {"contrast": 0.6}},
     "no gain patterns, no noise floor": {"sonar": {"insonification_contrast": 0.0,
@@ -414,8 +335,7 @@ def figures(results: dict, out: Path) -> list[str]:
     out.mkdir(parents=True, exist_ok=True)
     links = []
     styles = {("default", "as simulated"): "o-", ("no fixed-pattern removal", "as simulated"):
-              "s--", ("default", "smooth 4 bins"): "^-", ("no fixed-pattern removal",
-                                                          "smooth 4 bins"): "v--"}
+              "s--"}
     if "bands" in results:
         fig, ax = plt.subplots(figsize=(8, 4.5))
         centres = np.array([0.5 * (lo + hi) for lo, hi in BANDS_M])
@@ -443,10 +363,10 @@ def figures(results: dict, out: Path) -> list[str]:
                 ax.plot(100 * np.array(SHIFTS_M), ratio, style,
                         label=f"{sc}, {m}, speckle {sp}")
         ax.axhline(100, color="k", lw=0.5)
-        for k in range(1, 5):  # the renderer's speckle cell (one range bin) and its multiples
+        for k in range(1, 5):  # one range bin and its multiples (the earlier speckle's cell)
             ax.axvline(100 * k * SonarGeometry().range_resolution_m, color="0.7", lw=0.5)
         ax.set_xscale("log")
-        ax.set_xlabel("true forward shift (cm); grey: multiples of the speckle cell (1 bin)")
+        ax.set_xlabel("true forward shift (cm); grey: multiples of one range bin")
         ax.set_ylabel("mean measured / true (%)")
         ax.legend(fontsize=6)
         fig.tight_layout()
@@ -465,8 +385,8 @@ def write_report(results: dict, args: argparse.Namespace) -> None:
               "bands": ("By slant-range band (only that band's polar bins)", report_bands),
               "shift": ("By shift size (pure forward motion)", report_shift),
               "sim": ("By simulator factor (`default`)", report_sim),
-              "pull": ("The pull left with a smooth speckle (2 cm straight ahead unless "
-                       "\"mission pairs\"; 20 pairs)", report_pull)}
+              "pull": ("The pull towards zero (2 cm straight ahead unless "
+                       f"\"mission pairs\"; {min(args.pairs, PULL_PAIRS)} pairs)", report_pull)}
     for study, res in results.items():
         title, make = makers[study]
         text += [f"### {title}", "", *make(res), ""]
@@ -483,7 +403,7 @@ def write_report(results: dict, args: argparse.Namespace) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# the pull left with a smooth speckle
+# the pull towards zero
 
 
 def beam_blurred(geometry: SonarGeometry, sigma_beams: float) -> Register:
@@ -498,17 +418,13 @@ def beam_blurred(geometry: SonarGeometry, sigma_beams: float) -> Register:
     return method
 
 
-PULL_SCENES = {"smooth 4 bins, persistence 1": {"smooth": True, "cell_factor": 4.0,
-                                                "sonar": {"speckle_persistence": 1.0}},
-               "smooth 8 bins, persistence 1": {"smooth": True, "cell_factor": 8.0,
-                                                "sonar": {"speckle_persistence": 1.0}},
-               "smooth 16 bins, persistence 1": {"smooth": True, "cell_factor": 16.0,
-                                                 "sonar": {"speckle_persistence": 1.0}}}
+PULL_SCENES = {"persistence 1": {"sonar": {"speckle_persistence": 1.0}}}
 PULL_SHIFT_M = 0.02
+PULL_PAIRS = 20  # the pull study's pairs (the first of the scene's)
 
 
 def study_pull(name: str, starts, seed):
-    """2 cm straight ahead on hull-fixed smooth speckle only (no fresh speckle): `default`
+    """2 cm straight ahead on the hull-fixed speckle only (no fresh speckle): `default`
     with its spectral weight's sigma, taper or coherence weight changed, and on frames
     low-passed across beams; then the mission's pairs."""
     out = {}
@@ -524,12 +440,12 @@ def study_pull(name: str, starts, seed):
                        cartesian={"coherence_box": 9}))}
         methods |= {f"frames low-passed across beams, sigma {s} beams": beam_blurred(g, s)
                     for s in (0.7, 1.0, 1.5)}
-        for m, rows in run_pairs(scene, starts[:20], seed, N_F, methods,
+        for m, rows in run_pairs(scene, starts[:PULL_PAIRS], seed, N_F, methods,
                                  forward_m=PULL_SHIFT_M).items():
             out[f"{m}|{sp}"] = rows
     for sp, kw in SPECKLES.items():
         scene = make_scene(name, **kw)
-        rows = run_pairs(scene, starts[:20], seed, N_F,
+        rows = run_pairs(scene, starts[:PULL_PAIRS], seed, N_F,
                          {"default (sigma 3 px)": by_preset(scene.geometry, DEFAULT),
                           "coherence weight, box 9": by_preset(scene.geometry, _variant(
                               cartesian={"coherence_box": 9})),

@@ -58,6 +58,7 @@ COARSE = (8, 2)  # grid stride (range, bearing) on which the smooth fouling is e
 HULL_LUT_M = 0.001  # girth step of the section look-up table (nearest entry)
 WAVE_AMPLITUDE_M = 0.25
 SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed scatterer variates, indexed by a hash of the node
+SPECKLE_BLOCK = 64  # the scatterer lattice is hashed and kept in blocks of 64 x 64 nodes
 SPECKLE_SUB_RANGE = 2  # samples of the scatterer field per range bin (the bin integrates them)
 SPECKLE_FIELD_SIGMA = 1.0  # Gaussian smoothing of the scatterer lattice, nodes
 SPECKLE_CALIBRATION_FRAMES = 12  # fields that measure the normalisation of the hull-fixed part
@@ -82,15 +83,24 @@ def _field_ksize() -> int:
     return 2 * int(np.ceil(3.0 * SPECKLE_FIELD_SIGMA)) + 1
 
 
-def _exp_to_gamma_table(shape: float) -> tuple[np.ndarray, np.ndarray]:
-    """Quantile map from a unit exponential variate x to a Gamma(shape) variate (x, y)."""
-    x = np.linspace(0.0, EXP_TABLE_MAX, 16385)
+EXP_TABLE_SIZE = 16384  # steps of the exponential-to-Gamma table over [0, EXP_TABLE_MAX]
+
+
+def _exp_to_gamma_table(shape: float) -> np.ndarray:
+    """Gamma(shape) quantiles of a unit exponential variate x at x = k EXP_TABLE_MAX / size,
+    k = 0..size (and once more the last, so that linear interpolation needs no test)."""
+    x = np.linspace(0.0, EXP_TABLE_MAX, EXP_TABLE_SIZE + 1)
     y = special.gammainccinv(shape, np.exp(-x))
-    return x.astype(np.float32), y.astype(np.float32)
+    return np.append(y, y[-1]).astype(np.float32)
 
 
-def _gamma_of_exp(x: np.ndarray, table: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    return np.interp(x, *table).astype(np.float32)
+def _gamma_of_exp(x: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Gamma variates of unit exponential variates x: linear interpolation in the table."""
+    t = np.minimum(x, np.float32(EXP_TABLE_MAX)) * np.float32(EXP_TABLE_SIZE / EXP_TABLE_MAX)
+    k = t.astype(np.int32)
+    t -= k
+    lo = np.take(table, k)
+    return lo + t * (np.take(table, k + 1) - lo)
 
 
 def _beam(el: np.ndarray, width_rad: float) -> np.ndarray:
@@ -186,6 +196,7 @@ class SonarRenderer:
         self._speckle_field = self.rng.standard_normal((2, 1 << SPECKLE_TABLE_BITS),
                                                        dtype=np.float32) * np.float32(0.5**0.5)
         self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
+        self._blocks: dict[tuple[int, int], np.ndarray] = {}  # the last frame's lattice blocks
         a = self.dr  # lattice spacing of the scatterer field
         n_sub = int(np.ceil((self.r0 + self.nr * self.dr) * self.dth / a))
         n_sub += 1 - n_sub % 2  # odd: a sub-beam bearing on every beam's axis
@@ -197,7 +208,8 @@ class SonarRenderer:
         th = self.theta0 - off * self.dth
         p_s, _, _ = self._plate(np.maximum(r, 1e-3), th)
         u, v = self._body_uv(p_s)
-        self._sp_u, self._sp_v = u.astype(np.float32), v.astype(np.float32)
+        # (g, s) lattice offsets of every sample from the robot, in nodes, for cv2.transform.
+        self._sp_uv = np.dstack([u / self.dr, v / self.dr]).astype(np.float32)
         edge = np.zeros(u.shape, bool)
         edge[[0, -1], :] = True
         edge[:, [0, -1]] = True
@@ -258,26 +270,45 @@ class SonarRenderer:
         j0 = int(np.floor(g_out.min() / a)) - pad
         i1 = int(np.floor(s_out.max() / a)) + pad
         j1 = int(np.floor(g_out.max() / a)) + pad
-        ii = np.arange(i0, i1 + 1, dtype=np.int64).astype(np.uint32)[:, None]
-        jj = np.arange(j0, j1 + 1, dtype=np.int64).astype(np.uint32)[None, :]
-        # A 32-bit multiply-xorshift hash of the node; its top bits index the table.
+        i0, j0 = i0 - i0 % SPECKLE_BLOCK, j0 - j0 % SPECKLE_BLOCK
+        nbi, nbj = (i1 - i0) // SPECKLE_BLOCK + 1, (j1 - j0) // SPECKLE_BLOCK + 1
+        tile = np.empty((2, nbi * SPECKLE_BLOCK, nbj * SPECKLE_BLOCK), np.float32)
+        used = {}
+        for bi in range(nbi):
+            for bj in range(nbj):
+                key = (i0 // SPECKLE_BLOCK + bi, j0 // SPECKLE_BLOCK + bj)
+                block = self._blocks.get(key)
+                if block is None:
+                    block = self._lattice_block(*key)
+                used[key] = block
+                tile[:, bi * SPECKLE_BLOCK:(bi + 1) * SPECKLE_BLOCK,
+                     bj * SPECKLE_BLOCK:(bj + 1) * SPECKLE_BLOCK] = block
+        self._blocks = used  # the next frame mostly sees the same hull again
+        ksz = _field_ksize()
+        # Lattice coordinates (g, s) of every sample, relative to the tile's first node.
+        to_tile = np.array([[sy, cy, g_m / a - j0], [cy, -sy, s_m / a - i0]])
+        maps = cv2.transform(self._sp_uv, to_tile)
+        amp = []
+        for part in tile:  # real, imaginary part (one channel at a time: cv2's fast path)
+            lattice = cv2.GaussianBlur(part, (ksz, ksz), SPECKLE_FIELD_SIGMA)
+            f = cv2.remap(lattice, maps, None, cv2.INTER_LINEAR)  # all inside the tile
+            f = f.reshape(self.nr, SPECKLE_SUB_RANGE, -1).sum(axis=1)
+            amp.append(self._beam_weights @ f.T)
+        return (amp[0] ** 2 + amp[1] ** 2).T / self._fixed_var
+
+    def _lattice_block(self, bi: int, bj: int) -> np.ndarray:
+        """Scatterers (real, imaginary part) of the SPECKLE_BLOCK^2 lattice nodes from node
+        (bi, bj) * SPECKLE_BLOCK: a 32-bit multiply-xorshift hash of the node, whose top bits
+        index the table."""
+        base_i, base_j = bi * SPECKLE_BLOCK, bj * SPECKLE_BLOCK
+        n = np.arange(SPECKLE_BLOCK, dtype=np.int64)
+        ii = (base_i + n).astype(np.uint32)[:, None]
+        jj = (base_j + n).astype(np.uint32)[None, :]
         h = (ii * np.uint32(0x9E3779B1)) ^ (jj * np.uint32(0x85EBCA77)) ^ self._speckle_key
         h ^= h >> np.uint32(15)
         h *= np.uint32(0x2C1B3C6D)
         h ^= h >> np.uint32(12)
-        node = h >> np.uint32(32 - SPECKLE_TABLE_BITS)
-        ksz = _field_ksize()
-        # Lattice coordinates of every sample, relative to the tile's first node.
-        inv = np.float32(1.0 / a)
-        map_s = (np.float32(s_m / a - i0) + (cy * inv) * self._sp_u - (sy * inv) * self._sp_v)
-        map_g = (np.float32(g_m / a - j0) + (sy * inv) * self._sp_u + (cy * inv) * self._sp_v)
-        amp = []
-        for table in self._speckle_field:  # real, imaginary part (one channel: cv2's fast path)
-            lattice = cv2.GaussianBlur(np.take(table, node), (ksz, ksz), SPECKLE_FIELD_SIGMA)
-            f = cv2.remap(lattice, map_g, map_s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-            f = f.reshape(self.nr, SPECKLE_SUB_RANGE, -1).sum(axis=1)
-            amp.append(self._beam_weights @ f.T)
-        return (amp[0] ** 2 + amp[1] ** 2).T / self._fixed_var
+        return np.take(self._speckle_field, h >> np.uint32(32 - SPECKLE_TABLE_BITS), axis=1)
 
     def _plate(self, r: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, ...]:
         """Where the rays (r, theta) meet the flat plate z_B = 0 (grids of r x theta).
