@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import sparse, special
+from scipy import special
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import lfilter
 
@@ -174,8 +174,8 @@ class SonarRenderer:
         is a complex Gaussian field on the hull: a lattice of complex normal variates every
         range bin (looked up by a hash of the lattice node: no spatial period), smoothed by a
         Gaussian of one node and interpolated bilinearly, so it moves with the hull
-        continuously. It is sampled at sub-beam bearings (``n_sub_beams`` per beam, at most one
-        node apart at the far range), summed over the resolution cell, and its intensity (an
+        continuously. It is sampled at sub-beam bearings (per band of rows, at most one node
+        apart at the band's far edge), summed over the resolution cell, and its intensity (an
         exponential variate) is mapped to Gamma(persistence * looks) by its quantiles. The
         per-frame part, Gamma((1 - persistence) * looks), is white in range and filtered by the
         same beam pattern across beams. Gamma(a) + Gamma(b) = Gamma(a + b): the speckle is
@@ -197,48 +197,34 @@ class SonarRenderer:
                                                        dtype=np.float32) * np.float32(0.5**0.5)
         self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
         self._blocks: dict[tuple[int, int], np.ndarray] = {}  # the last frame's lattice blocks
-        a = self.dr  # lattice spacing of the scatterer field
-        n_sub = int(np.ceil((self.r0 + self.nr * self.dr) * self.dth / a))
-        n_sub += 1 - n_sub % 2  # odd: a sub-beam bearing on every beam's axis
-        self.n_sub_beams = n_sub
-        nr_sub = SPECKLE_SUB_RANGE
-        r = self.r0 + (np.arange(self.nr * nr_sub) + 0.5) / nr_sub * self.dr - 0.5 * self.dr
-        q = np.arange((self.nb + 2 * half) * n_sub)
-        off = (q - half * n_sub - (n_sub - 1) / 2) / n_sub  # in beams from beam 0's axis
-        th = self.theta0 - off * self.dth
-        p_s, _, _ = self._plate(np.maximum(r, 1e-3), th)
-        u, v = self._body_uv(p_s)
-        # (g, s) lattice offsets of every sample from the robot, in nodes, for cv2.transform.
-        self._sp_uv = np.dstack([u / self.dr, v / self.dr]).astype(np.float32)
-        edge = np.zeros(u.shape, bool)
-        edge[[0, -1], :] = True
-        edge[:, [0, -1]] = True
-        self._sp_outline = (u[edge], v[edge])
-        # Beam pattern (amplitude) of every beam over the sub-beam bearings.
-        d = off[None, :] - np.arange(self.nb)[:, None]
-        w = np.exp(-0.5 * (d * self.dth / sigma) ** 2) * (np.abs(d) <= half)
-        self._beam_weights = sparse.csr_matrix(w.astype(np.float32))
-        # Expected |sum|^2 of every bin: the field's covariance is C0 exp(-d^2 / (4 a^2)) for
-        # Gaussian smoothing of sigma = one node (C0 = the kernel's sum of squares), separable
-        # along range and across it on the locally orthogonal polar grid.
-        k1 = cv2.getGaussianKernel(_field_ksize(), SPECKLE_FIELD_SIGMA).ravel()
-        c0 = float(np.sum(k1 * k1)) ** 2
-        rho2 = 4.0 * (SPECKLE_FIELD_SIGMA * a) ** 2
-        mid = half * n_sub + (n_sub - 1) // 2 + n_sub * np.arange(self.nb)  # beam axes
-        ur = u[:, mid].reshape(self.nr, nr_sub, self.nb)
-        vr = v[:, mid].reshape(self.nr, nr_sub, self.nb)
-        d2 = (ur[:, :, None] - ur[:, None]) ** 2 + (vr[:, :, None] - vr[:, None]) ** 2
-        var_r = np.exp(-d2 / rho2).sum(axis=(1, 2))  # box of nr_sub samples, weights 1
-        centre = np.arange(self.nr) * nr_sub + (nr_sub - 1) // 2
-        step2 = ((u[centre][:, mid + 1] - u[centre][:, mid]) ** 2
-                 + (v[centre][:, mid + 1] - v[centre][:, mid]) ** 2)
-        wk = np.exp(-0.5 * (np.arange(-half * n_sub, half * n_sub + 1) / n_sub * self.dth
-                            / sigma) ** 2)
-        var_t = np.zeros_like(step2)
-        for m in range(wk.size):  # lag m between sub-beam bearings, counted both ways
-            var_t += (1 + (m > 0)) * np.dot(wk[: wk.size - m], wk[m:]) * np.exp(
-                -(m * m) * step2 / rho2)
-        self._fixed_var = (c0 * var_r * var_t).astype(np.float32)
+        # Beam pattern (amplitude): the sum over a beam's sub-beam bearings (a box of one beam
+        # spacing), then a Gaussian across beams, narrower by the box's variance.
+        sig_k = np.sqrt(sigma**2 - self.dth**2 / 12.0)
+        kb = np.exp(-0.5 * (np.arange(-half, half + 1) * self.dth / sig_k) ** 2)
+        self._beam_kernel = kb.astype(np.float32)[None, :]
+        # Sub-beam bearings per beam: at most one node (one range bin) apart at each bin's far
+        # edge, odd (one on every beam's axis); rows with the same count form a band.
+        r_far = self.r0 + (np.arange(self.nr) + 1.0) * self.dr
+        n_sub = np.maximum(np.ceil(r_far * self.dth / self.dr).astype(int), 1)
+        n_sub += 1 - n_sub % 2
+        cuts = [0, *(np.flatnonzero(np.diff(n_sub)) + 1), self.nr]
+        self._bands: list[tuple[int, int, np.ndarray]] = []  # rows k0:k1, sample offsets
+        self._fixed_var = np.empty((self.nr, self.nb), np.float32)
+        outline: list[np.ndarray] = []
+        for k0, k1 in zip(cuts[:-1], cuts[1:], strict=True):
+            n = int(n_sub[k0])
+            sub = (np.arange((k1 - k0) * SPECKLE_SUB_RANGE) + 0.5) / SPECKLE_SUB_RANGE - 0.5
+            r = self.r0 + (k0 + sub) * self.dr
+            off = (np.arange((self.nb + 2 * half) * n) - half * n - (n - 1) / 2) / n  # beams
+            p_s, _, _ = self._plate(np.maximum(r, 1e-3), self.theta0 - off * self.dth)
+            u, v = self._body_uv(p_s)
+            # (g, s) lattice offsets of every sample from the robot, in nodes (cv2.transform).
+            self._bands.append((k0, k1, np.dstack([u, v]).astype(np.float32) / self.dr))
+            self._fixed_var[k0:k1] = self._cell_variance(u, v, n, kb) / (
+                SPECKLE_SUB_RANGE * n) ** 2  # of the mean over the samples, not their sum
+            outline += [np.stack([u[[0, -1]].ravel(), v[[0, -1]].ravel()]),
+                        np.stack([u[:, [0, -1]].ravel(), v[:, [0, -1]].ravel()])]
+        self._sp_outline = tuple(np.concatenate(outline, axis=1))
         # The bilinear interpolation between nodes lowers the variance by a share that the
         # model above leaves out: measured per range row on SPECKLE_CALIBRATION_FRAMES fields
         # far apart on the hull (independent nodes), averaged over the beams, smoothed in range.
@@ -247,15 +233,42 @@ class SonarRenderer:
         ratio = uniform_filter1d(cal[:, half:-half].mean(axis=1), 33, mode="nearest")
         self._fixed_var *= ratio[:, None].astype(np.float32)
 
+    def _cell_variance(self, u: np.ndarray, v: np.ndarray, n_sub: int, kb: np.ndarray
+                       ) -> np.ndarray:
+        """Expected |sum|^2 over the resolution cells of a band of rows, sampled at plate
+        points (u, v) (SPECKLE_SUB_RANGE rows per bin, n_sub sub-beam bearings per beam, beam
+        kernel kb): the field's covariance is C0 exp(-d^2 / (4 a^2)) for Gaussian smoothing of
+        sigma = one node (C0 = the kernel's sum of squares), separable along range and across
+        it on the locally orthogonal polar grid."""
+        half, nr_sub = kb.size // 2, SPECKLE_SUB_RANGE
+        rows = u.shape[0] // nr_sub
+        k1 = cv2.getGaussianKernel(_field_ksize(), SPECKLE_FIELD_SIGMA).ravel()
+        c0 = float(np.sum(k1 * k1)) ** 2
+        rho2 = 4.0 * (SPECKLE_FIELD_SIGMA * self.dr) ** 2
+        mid = half * n_sub + (n_sub - 1) // 2 + n_sub * np.arange(self.nb)  # beam axes
+        ur = u[:, mid].reshape(rows, nr_sub, self.nb)
+        vr = v[:, mid].reshape(rows, nr_sub, self.nb)
+        d2 = (ur[:, :, None] - ur[:, None]) ** 2 + (vr[:, :, None] - vr[:, None]) ** 2
+        var_r = np.exp(-d2 / rho2).sum(axis=(1, 2))  # box of nr_sub samples, weights 1
+        centre = np.arange(rows) * nr_sub + (nr_sub - 1) // 2
+        step2 = ((u[centre][:, mid + 1] - u[centre][:, mid]) ** 2  # to the next sub-beam
+                 + (v[centre][:, mid + 1] - v[centre][:, mid]) ** 2)
+        wk = np.repeat(kb, n_sub)  # the weights of the sub-beam bearings of one beam's sum
+        var_t = np.zeros_like(step2)
+        for m in range(wk.size):  # lag m between sub-beam bearings, counted both ways
+            var_t += (1 + (m > 0)) * np.dot(wk[: wk.size - m], wk[m:]) * np.exp(
+                -(m * m) * step2 / rho2)
+        return c0 * var_r * var_t
+
     def _speckle(self, s_m: float, g_m: float, cy: float, sy: float,
                  rng: np.random.Generator) -> np.ndarray:
         """Speckle (n_range_bins, n_beams), Gamma(looks) / looks, mean 1."""
         out = np.zeros((self.nr, self.nb), np.float32)
         if self._fresh_table is not None:
             half = self._fresh_kernel.shape[1] // 2
-            z = rng.standard_normal((self.nr, self.nb + 2 * half, 2), dtype=np.float32)
-            z = cv2.filter2D(z, -1, self._fresh_kernel)[:, half:half + self.nb]
-            out += _gamma_of_exp(0.5 * (z[..., 0] ** 2 + z[..., 1] ** 2), self._fresh_table)
+            z = rng.standard_normal((2, self.nr, self.nb + 2 * half), dtype=np.float32)
+            re, im = (cv2.filter2D(p, -1, self._fresh_kernel)[:, half:half + self.nb] for p in z)
+            out += _gamma_of_exp(np.float32(0.5) * (re * re + im * im), self._fresh_table)
         if self._fixed_table is not None:
             out += _gamma_of_exp(self._fixed_intensity(s_m, g_m, cy, sy), self._fixed_table)
         return out * np.float32(1.0 / self.sonar.speckle_looks)
@@ -263,6 +276,7 @@ class SonarRenderer:
     def _fixed_intensity(self, s_m: float, g_m: float, cy: float, sy: float) -> np.ndarray:
         """|hull-fixed field summed over each bin's resolution cell|^2 / its expectation."""
         a = self.dr
+        half = self._beam_kernel.shape[1] // 2
         ou, ov = self._sp_outline
         pad = _field_ksize() // 2 + 3
         s_out, g_out = s_m + cy * ou - sy * ov, g_m + sy * ou + cy * ov
@@ -287,14 +301,17 @@ class SonarRenderer:
         ksz = _field_ksize()
         # Lattice coordinates (g, s) of every sample, relative to the tile's first node.
         to_tile = np.array([[sy, cy, g_m / a - j0], [cy, -sy, s_m / a - i0]])
-        maps = cv2.transform(self._sp_uv, to_tile)
-        amp = []
-        for part in tile:  # real, imaginary part (one channel at a time: cv2's fast path)
-            lattice = cv2.GaussianBlur(part, (ksz, ksz), SPECKLE_FIELD_SIGMA)
-            f = cv2.remap(lattice, maps, None, cv2.INTER_LINEAR)  # all inside the tile
-            f = f.reshape(self.nr, SPECKLE_SUB_RANGE, -1).sum(axis=1)
-            amp.append(self._beam_weights @ f.T)
-        return (amp[0] ** 2 + amp[1] ** 2).T / self._fixed_var
+        lattice = [cv2.GaussianBlur(part, (ksz, ksz), SPECKLE_FIELD_SIGMA) for part in tile]
+        beams = np.empty((2, self.nr, self.nb + 2 * half), np.float32)
+        for k0, k1, uv in self._bands:
+            maps = cv2.transform(uv, to_tile)
+            for part, out in zip(lattice, beams, strict=True):  # real, imaginary part
+                f = cv2.remap(part, maps, None, cv2.INTER_LINEAR)  # all inside the tile
+                # Mean over each bin's samples (an exact box average for integer factors).
+                out[k0:k1] = cv2.resize(f, (out.shape[1], k1 - k0),
+                                        interpolation=cv2.INTER_AREA)
+        amp = [cv2.filter2D(b, -1, self._beam_kernel)[:, half:half + self.nb] for b in beams]
+        return (amp[0] ** 2 + amp[1] ** 2) / self._fixed_var
 
     def _lattice_block(self, bi: int, bj: int) -> np.ndarray:
         """Scatterers (real, imaginary part) of the SPECKLE_BLOCK^2 lattice nodes from node
