@@ -59,7 +59,7 @@ HULL_LUT_M = 0.001  # girth step of the section look-up table (nearest entry)
 WAVE_AMPLITUDE_M = 0.25
 SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed scatterer variates, indexed by a hash of the node
 SPECKLE_BLOCK = 64  # the scatterer lattice is hashed and kept in blocks of 64 x 64 nodes
-SPECKLE_SUB_RANGE = 2  # samples of the scatterer field per range bin (the bin integrates them)
+SPECKLE_SUB_RANGE = 1  # samples of the scatterer field per range bin (the bin averages them)
 SPECKLE_FIELD_SIGMA = 1.0  # Gaussian smoothing of the scatterer lattice, nodes
 SPECKLE_CALIBRATION_FRAMES = 12  # fields that measure the normalisation of the hull-fixed part
 EXP_TABLE_MAX = 40.0  # exponential variates beyond this (probability 4e-18) are clipped
@@ -168,7 +168,8 @@ class SonarRenderer:
         """The speckle's resolution cell, its hull-fixed scatterer field and its look-up tables.
 
         Each bin's echo is the coherent sum of the hull's scatterers over its resolution cell:
-        the bin in range (``SPECKLE_SUB_RANGE`` samples, a box) times the azimuth beam pattern
+        the bin in range (``SPECKLE_SUB_RANGE`` samples, a box; one suffices while the field
+        is correlated over about two bins) times the azimuth beam pattern
         (Gaussian amplitude whose intensity has the -3 dB full width ``beam_width_deg``), so
         neighbouring beams are as correlated as their overlap makes them. The hull-fixed part
         is a complex Gaussian field on the hull: a lattice of complex normal variates every
