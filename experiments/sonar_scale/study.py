@@ -23,8 +23,11 @@ chaining them), with its standard error from the pairs' spread.
 
     python experiments/sonar_scale/study.py [--scenes weld_line_ds2 quickstart] [--pairs 40]
         [--seed 0] [--only steps|bands|shift|sim|pull] [--work /tmp/sonar_scale]
+        [--report RESULTS.md]
 
-(the ``sim`` and ``pull`` studies on the first scene only).
+(a scene is a name in configs/scenarios/ or a scenario file's path from the repository root,
+e.g. experiments/odometry_consistency/calibration/side_straight.yaml; the ``sim`` and
+``pull`` studies run on the first scene only).
 
 Per-pair results are cached as JSON in WORK (one file per scene, study and seed; delete them
 after a change of the registration or the renderer). RESULTS.md next to this file gets the
@@ -100,7 +103,8 @@ class Scene:
 def make_scene(name: str, sonar: dict | None = None, world_fouling: dict | None = None
                ) -> Scene:
     """The scenario's mission and renderer, with sonar-config and fouling fields changed."""
-    cfg = load_config(ScenarioConfig, ROOT / "configs" / "scenarios" / f"{name}.yaml")
+    path = ROOT / (name if name.endswith(".yaml") else f"configs/scenarios/{name}.yaml")
+    cfg = load_config(ScenarioConfig, path)
     if sonar:
         cfg = cfg.model_copy(update={"sonar": cfg.sonar.model_copy(update=sonar)})
     if world_fouling:
@@ -379,7 +383,9 @@ def figures(results: dict, out: Path) -> list[str]:
 def write_report(results: dict, args: argparse.Namespace) -> None:
     """Rewrite RESULTS.md's tables section from the results."""
     cmd = ("python experiments/sonar_scale/study.py --scenes " + " ".join(args.scenes)
-           + f" --pairs {args.pairs} --seed {args.seed}")
+           + f" --pairs {args.pairs} --seed {args.seed}"
+           + (f" --only {args.only}" if args.only else "")
+           + (f" --report {args.report}" if args.report != "RESULTS.md" else ""))
     text = [f"Regenerate: `{cmd}`", ""]
     makers = {"steps": ("Preset steps, one switched off at a time", report_steps),
               "bands": ("By slant-range band (only that band's polar bins)", report_bands),
@@ -391,7 +397,7 @@ def write_report(results: dict, args: argparse.Namespace) -> None:
         title, make = makers[study]
         text += [f"### {title}", "", *make(res), ""]
     text += figures(results, HERE / "figures")
-    path = HERE / "RESULTS.md"
+    path = HERE / args.report
     old = path.read_text() if path.exists() else "# Sonar scale study: results\n\n"
     start, end = "<!-- tables -->", "<!-- /tables -->"
     block = "\n".join([start, *text, end])
@@ -472,7 +478,7 @@ def report_pull(res: dict) -> list[str]:
 
 
 def cached(work: Path, scene_name: str, study: str, seed: int, n: int) -> dict:
-    path = work / f"{scene_name}_{study}_seed{seed}_pairs{n}.json"
+    path = work / f"{Path(scene_name).stem}_{study}_seed{seed}_pairs{n}.json"
     if path.exists():
         return json.loads(path.read_text())
     starts = pair_starts(make_scene(scene_name), n, seed, max((N_F, *SIM_NF)))
@@ -490,6 +496,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=STUDIES)
     ap.add_argument("--work", type=Path, default=Path("/tmp/sonar_scale"))
+    ap.add_argument("--report", default="RESULTS.md",
+                    help="file next to this one that gets the tables (the calibration scenes': "
+                         "RESULTS_calibration.md)")
     args = ap.parse_args()
     # The simulator and pull studies (many renderer variants) run on the first scene only.
     def scenes(study: str) -> list[str]:
@@ -501,7 +510,8 @@ def main() -> None:
     # The report has every study whose results are all cached (so --only adds one).
     results = {s: {sc: cached(args.work, sc, s, args.seed, args.pairs) for sc in scenes(s)}
                for s in STUDIES
-               if all((args.work / f"{sc}_{s}_seed{args.seed}_pairs{args.pairs}.json").exists()
+               if all((args.work / f"{Path(sc).stem}_{s}_seed{args.seed}_pairs{args.pairs}.json"
+                       ).exists()
                       for sc in scenes(s))}
     write_report(results, args)
 
