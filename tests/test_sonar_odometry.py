@@ -206,7 +206,10 @@ def test_standstill_needs_every_sensor_to_agree(resting, tmp_path):
     small, cov = np.array([0.001, -0.0005]), np.eye(2) * 0.002**2
     assert is_standstill(resting, cfg, t1, t2, small, cov)
     assert not is_standstill(resting, cfg, t1, t2, np.array([0.02, 0.0]), cov)  # sonar moved
-    turning = cfg.model_copy(update={"standstill_yaw_rate_deg_s": 0.01})  # gyro noise exceeds
+    # A yaw-rate threshold at half the gyro noise's mean rate over the window: turning.
+    inside = (resting.imu.t >= t1) & (resting.imu.t <= t2)
+    rate = abs(np.mean(resting.imu.gyro[inside, 2]))
+    turning = cfg.model_copy(update={"standstill_yaw_rate_deg_s": 0.5 * np.rad2deg(rate)})
     assert not is_standstill(resting, turning, t1, t2, small, cov)
     # Wheels that turn while the robot stays (full slip) are not a standstill.
     slipping = write_resting_recording(tmp_path / "slip", 0.1)
@@ -241,10 +244,12 @@ def test_waterline_mask_keeps_the_heading(tmp_path):
                                          @ se3.from_quat(result.trajectory.position,
                                                          result.trajectory.quat)[-1])))
 
-    # Measured over these 59 pairs: 9.6 deg unmasked (the surface drags the heading by about
-    # 0.17 deg per pair, 44 deg over 10 m), 0.4 deg masked (5 % of the bins).
-    assert heading_error_deg(plain) > 4.0
-    assert heading_error_deg(masked) < 1.0
+    # Measured over these 59 pairs: 1.19 deg unmasked (the surface drags the heading by about
+    # 0.02 deg per pair), 0.05 deg masked (5 % of the bins). (With the earlier speckle, one
+    # value per hull cell that did not move for sub-cell motion, the surface won more often:
+    # 9.6 and 0.4 deg.)
+    assert heading_error_deg(plain) > 0.6
+    assert heading_error_deg(masked) < 0.2
 
 
 def test_pairs_that_see_mostly_water_are_rejected(tmp_path):

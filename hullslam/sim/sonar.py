@@ -199,9 +199,11 @@ class SonarRenderer:
         self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
         self._blocks: dict[tuple[int, int], np.ndarray] = {}  # the last frame's lattice blocks
         # Beam pattern (amplitude): the sum over a beam's sub-beam bearings (a box of one beam
-        # spacing), then a Gaussian across beams, narrower by the box's variance.
-        sig_k = np.sqrt(sigma**2 - self.dth**2 / 12.0)
-        kb = np.exp(-0.5 * (np.arange(-half, half + 1) * self.dth / sig_k) ** 2)
+        # spacing), then a Gaussian across beams, narrower by the box's variance; beams
+        # farther apart than that (a sparse fan) keep the box alone.
+        var_k = sigma**2 - self.dth**2 / 12.0
+        m = np.arange(-half, half + 1)
+        kb = (np.exp(-0.5 * (m * self.dth) ** 2 / var_k) if var_k > 0 else (m == 0) * 1.0)
         self._beam_kernel = kb.astype(np.float32)[None, :]
         # Sub-beam bearings per beam: at most one node (one range bin) apart at each bin's far
         # edge, odd (one on every beam's axis); rows with the same count form a band.
