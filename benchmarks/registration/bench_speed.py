@@ -9,7 +9,13 @@ Cartesian fans (565 x 1024 at both sizes: the odometry's fan width) made beforeh
 less work than `default` does. The methods alternate on the same pair, ``--reps`` times each
 after two warm-up calls; the table has the median and the ratio of the medians.
 
-    OMP_NUM_THREADS=1 python benchmarks/registration/bench_speed.py [--reps 40]
+``--accuracy N``: a second table, the errors of ``register_sonar`` against the renderer's truth
+on N driving pairs per size (the check that a speed change did not cost accuracy): frame 2
+forward 3-5 cm, sideways +-5 mm, yaw +-0.3 deg from frame 1, start poses along the port
+flat side (s 100-200 m, g 6-12 m), seeded. Mean absolute and mean signed errors of the
+rotation (mdeg) and the forward and sideways motion (mm), in the sonar frame.
+
+    OMP_NUM_THREADS=1 python benchmarks/registration/bench_speed.py [--reps 40] [--accuracy 12]
 """
 
 from __future__ import annotations
@@ -38,21 +44,50 @@ SIZES = {"default (256 x 512)": {}, "native (768 x 1666)": {"n_beams": 768,
                                                          "range_min_m": 0.0}}
 
 
-def frames(sonar: SonarConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def renderer(sonar: SonarConfig, seed: int) -> SonarRenderer:
     cfg = ScenarioConfig()
     hull = cfg.hull.build()
     objs = build_objects(cfg.world, hull)
     app = Appearance(cfg.world, hull, objs, rng=np.random.default_rng(seed))
-    ren = SonarRenderer(sonar, hull, objs, app, rng=np.random.default_rng(seed + 1))
+    return SonarRenderer(sonar, hull, objs, app, rng=np.random.default_rng(seed + 1))
+
+
+def frames(sonar: SonarConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    ren = renderer(sonar, seed)
     rng = np.random.default_rng(seed)
     return (ren.render(150.0, 12.0, 0.0, 0.0, rng).image,
             ren.render(150.04, 12.0, 0.0, 0.4, rng).image)
+
+
+def accuracy_row(label: str, sonar: SonarConfig, n_pairs: int, seed: int) -> str:
+    """Markdown row: register_sonar's errors on ``n_pairs`` seeded driving pairs."""
+    ren = renderer(sonar, seed)
+    geometry = sonar.geometry()
+    mount = np.array([geometry.mount_x_m, geometry.mount_y_m])
+    rng = np.random.default_rng(seed + 100)
+    errors = []
+    for _ in range(n_pairs):
+        s0, g0 = rng.uniform(100.0, 200.0), rng.uniform(6.0, 12.0)
+        dx, dy = rng.uniform(0.03, 0.05), rng.uniform(-0.005, 0.005)
+        dth = np.deg2rad(rng.uniform(-0.3, 0.3))
+        f1 = ren.render(s0, g0, 0.0, 0.0, rng).image
+        f2 = ren.render(s0 + dx, g0 + dy, dth, 0.1, rng).image
+        rot = np.array([[np.cos(dth), -np.sin(dth)], [np.sin(dth), np.cos(dth)]])
+        truth = np.r_[np.array([dx, dy]) + rot @ mount - mount, dth]  # sonar 2 in sonar 1
+        r = register_sonar(f1, f2, geometry, width_px=WIDTH_PX)
+        errors.append(np.array([r.x_m, r.y_m, r.dtheta_rad]) - truth)
+    e = np.array(errors) * np.array([1e3, 1e3, 1e3 * np.rad2deg(1.0)])
+    mean_abs, mean = np.abs(e).mean(axis=0), e.mean(axis=0)
+    return (f"| {label} | {n_pairs} | {mean_abs[2]:.1f} | {mean[2]:+.1f} | {mean_abs[0]:.2f} | "
+            f"{mean[0]:+.2f} | {mean_abs[1]:.2f} | {mean[1]:+.2f} |")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=40)
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--accuracy", type=int, default=0, metavar="N",
+                    help="also the errors on N driving pairs per size")
     args = ap.parse_args()
     print("| sonar | fan | default rotation + translation, median ms | cv2.phaseCorrelate "
           "translation, median ms | ratio |\n|---|---|---|---|---|")
@@ -74,6 +109,13 @@ def main() -> None:
                 theirs.append(t2 - t1)
         a, b = 1e3 * np.median(ours), 1e3 * np.median(theirs)
         print(f"| {label} | {f1.shape[0]} x {f1.shape[1]} | {a:.1f} | {b:.1f} | {a / b:.2f} |")
+    if args.accuracy > 0:
+        print("\n| sonar | pairs | rot mean abs mdeg | rot mean mdeg | forward mean abs mm | "
+              "forward mean mm | sideways mean abs mm | sideways mean mm |\n"
+              "|---|---|---|---|---|---|---|---|")
+        for label, changes in SIZES.items():
+            print(accuracy_row(label, SonarConfig().model_copy(update=changes), args.accuracy,
+                               args.seed))
 
 
 if __name__ == "__main__":

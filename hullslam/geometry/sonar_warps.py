@@ -171,30 +171,57 @@ def rotated_fan(polar: np.ndarray, geometry: SonarGeometry, width_px: int, dthet
     """A polar image on the Cartesian fan rotated back by dtheta (``rotated_fan_columns``),
     at the working level ``levels``.
 
-    ``polar`` is the full-resolution image, resampled and then decimated; with ``decimated``
-    it is already decimated ``levels`` times and is resampled straight onto the working-level
-    fan (4^levels times fewer pixels, a little less sharp: for coarse passes). Replicating
+    ``polar`` is the full-resolution image, smoothed along range as the fan's pyrDown steps
+    would (``fan_prefilter``) and resampled straight onto the working-level fan (4^levels
+    times fewer pixels than the full fan); with ``decimated`` it is already decimated
+    ``levels`` times (a little less sharp across beams: for coarse passes). Replicating
     the edge beam fills the wedge rotated out of the field of view; the window is zero at the
     fan edge, so the fill carries little weight and no hard edge.
     """
     at = levels if decimated else 0
-    _, map_row, _ = fan_maps(geometry, width_px, ground, at)
-    fan = cv2.remap(polar, rotated_fan_columns(geometry, width_px, dtheta, ground, at),
-                    map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return fan if decimated else decimate(fan, levels)
+    _, map_row, _ = fan_maps(geometry, width_px, ground, levels, at)
+    src = polar if decimated else fan_prefilter(polar, geometry, width_px, ground, levels)
+    return cv2.remap(src, rotated_fan_columns(geometry, width_px, dtheta, ground, levels, at),
+                     map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def fan_prefilter(polar: np.ndarray, geometry: SonarGeometry, width_px: int, ground: bool,
+                  levels: int) -> np.ndarray:
+    """The full-resolution polar image smoothed for a fan sampled at the working level
+    ``levels`` straight from it: a Gaussian of the std of ``levels`` pyrDown steps on the
+    full fan (sqrt((4^l - 1) / 3) fan px), in range bins, along range and (the same number of
+    cells) across beams.
+
+    Across beams this smooths more than the full fan's pyrDown did at far range (where the
+    fan oversamples the beams): on rendered driving pairs the translation error fell (mean
+    absolute 2.4 -> 2.0 mm forward and 3.9 -> 2.7 mm sideways at 256 x 512, 4.7 -> 2.5 and
+    3.6 -> 2.1 mm at 768 x 1666; range only: 2.2 / 3.8 and 3.4 / 3.9 mm), see
+    benchmarks/registration, "Speed"."""
+    if levels == 0:
+        return polar
+    _, _, res = cartesian_maps(geometry, width_px, ground)
+    sigma = np.sqrt((4.0**levels - 1.0) / 3.0) * res / geometry.range_resolution_m
+    k = _gaussian_kernel(float(sigma))
+    return cv2.sepFilter2D(polar, -1, k, k, borderType=cv2.BORDER_REPLICATE)
+
+
+@lru_cache(maxsize=8)
+def _gaussian_kernel(sigma: float) -> np.ndarray:
+    return cv2.getGaussianKernel(2 * int(np.ceil(3.0 * sigma)) + 1, sigma).astype(np.float32)
 
 
 def rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
-                        ground: bool = False, levels: int = 0) -> np.ndarray:
+                        ground: bool = False, levels: int = 0,
+                        polar_levels: int | None = None) -> np.ndarray:
     """Polar column map of frame 2 seen in frame 1's orientation (rotated back by dtheta
     about the sonar origin): the fan pixel at bearing b samples frame 2 at bearing b - dtheta.
 
     On the ground-plate fan the rotation is about the sonar's foot on the plate; the tilted
     sonar's bearing then turns by dtheta * d(bearing)/d(azimuth) (first order in dtheta).
-    With ``levels`` > 0: the map of the working-level fan into the polar image decimated as
-    often (see ``fan_maps``).
+    With ``levels`` > 0: the map of the working-level fan into the polar image decimated
+    ``polar_levels`` times (None: as often; see ``fan_maps``).
     """
-    map_col, _, rate = fan_maps(geometry, width_px, ground, levels)
+    map_col, _, rate = fan_maps(geometry, width_px, ground, levels, polar_levels)
     if rate is not None:
         return cv2.scaleAdd(rate, float(dtheta), map_col)
     full_col, _, _ = cartesian_maps(geometry, width_px, ground)
@@ -207,16 +234,18 @@ def rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
         col2 = np.where(inside, geometry.column_of_bearing(
             fan_bearings(geometry, width_px, ground) - turn), -1.0)
         col2 = np.nan_to_num(col2, nan=-1.0).astype(np.float32)
-    return col2 if levels == 0 else decimated_map(col2, levels)
+    return col2 if levels == 0 else decimated_map(col2, levels, polar_levels)
 
 
 @lru_cache(maxsize=16)
-def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int,
+             polar_levels: int | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The fan's remap maps at a working level, and how its columns turn with the rotation.
 
-    Working pixel (i, j) sits at full-resolution (2^l i, 2^l j) in the fan and in the polar
-    image alike, so the maps are the full ones subsampled and divided by 2^l (-1 kept
+    Working pixel (i, j) sits at full-resolution (2^l i, 2^l j) in the fan and in a polar
+    image decimated as often (l = ``levels``), so the maps are the full ones subsampled by
+    2^l and divided by 2^p, p = ``polar_levels`` (None: l) the polar image's level (-1 kept
     outside). rate: float32 d(polar column)/d(dtheta) per fan pixel (0 outside) for the
     ground-plate fan of uniformly spaced beams, where ``rotated_fan_columns`` is then one
     cv2.scaleAdd; None otherwise.
@@ -229,16 +258,21 @@ def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int
                         0.0).astype(np.float32)
     if levels == 0:
         return map_col, map_row, rate
-    scale = np.float32(2**levels)
-    return (decimated_map(map_col, levels), decimated_map(map_row, levels),
+    polar_levels = levels if polar_levels is None else polar_levels
+    scale = np.float32(2**polar_levels)
+    return (decimated_map(map_col, levels, polar_levels),
+            decimated_map(map_row, levels, polar_levels),
             None if rate is None else rate[::2**levels, ::2**levels] / scale)
 
 
-def decimated_map(full: np.ndarray, levels: int) -> np.ndarray:
-    """A full-resolution remap map (-1 outside) at the working level ``levels``."""
+def decimated_map(full: np.ndarray, levels: int, polar_levels: int | None = None
+                  ) -> np.ndarray:
+    """A full-resolution remap map (-1 outside) at the working level ``levels``, into a
+    polar image decimated ``polar_levels`` times (None: as often)."""
     s = 2**levels
     sub = full[::s, ::s]
-    return np.where(sub >= 0, sub / np.float32(s), np.float32(-1.0)).astype(np.float32)
+    scale = np.float32(2 ** (levels if polar_levels is None else polar_levels))
+    return np.where(sub >= 0, sub / scale, np.float32(-1.0)).astype(np.float32)
 
 
 def polar_mask_on_fan(valid: np.ndarray, map_col: np.ndarray, map_row: np.ndarray

@@ -93,9 +93,7 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
     grid = robot_polar_grid(centred, pp.pyramid_levels, ground)
     a_dec, b_dec = decimate(a, pp.pyramid_levels), decimate(b, pp.pyramid_levels)
     rp1 = to_robot_polar(a_dec, grid)
-    fan1_full = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_REPLICATE)
-    fan1 = decimate(fan1_full, pcart.pyramid_levels)
+    fan1 = rotated_fan(a, geometry, width_px, 0.0, ground, pcart.pyramid_levels)
     if valid is None:
         rot_window = _grid_window(centred, pp, ground)
         fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
@@ -137,9 +135,9 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # ECC has no sub-pixel peak model: keep its fans at least _ECC_MIN_WIDTH_PX wide.
         levels = min(pcart.pyramid_levels,
                      max(int(np.floor(np.log2(width_px / _ECC_MIN_WIDTH_PX))), 0))
-        plain2 = cv2.remap(b, map_col, map_row, cv2.INTER_LINEAR,
-                           borderMode=cv2.BORDER_REPLICATE)
-        ecc = _refine_rigid(decimate(fan1_full, levels), decimate(plain2, levels),
+        plain1, plain2 = (cv2.remap(x, map_col, map_row, cv2.INTER_LINEAR,
+                                    borderMode=cv2.BORDER_REPLICATE) for x in (a, b))
+        ecc = _refine_rigid(decimate(plain1, levels), decimate(plain2, levels),
                             geometry, width_px, levels,
                             (dtheta, trans.ty_px * res, trans.tx_px * res), ground)
         if ecc is not None:
