@@ -245,10 +245,12 @@ def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int,
 
     Working pixel (i, j) sits at full-resolution (2^l i, 2^l j) in the fan and in a polar
     image decimated as often (l = ``levels``), so the maps are the full ones subsampled by
-    2^l and divided by 2^p, p = ``polar_levels`` (None: l) the polar image's level (-1 kept
-    outside). rate: float32 d(polar column)/d(dtheta) per fan pixel (0 outside) for the
-    ground-plate fan of uniformly spaced beams, where ``rotated_fan_columns`` is then one
-    cv2.scaleAdd; None otherwise.
+    2^l and divided by 2^p, p = ``polar_levels`` (None: l) the polar image's level. Outside
+    the fan both maps point at bin (0, 0), the value cv2.remap's BORDER_REPLICATE gives the
+    usual -1 there, but on its fast path (3x faster on a fan box 37 % outside the fan; the
+    taper windows are zero there). rate: float32 d(polar column)/d(dtheta) per fan pixel (0
+    outside) for the ground-plate fan of uniformly spaced beams, where
+    ``rotated_fan_columns`` is then one cv2.scaleAdd; None otherwise.
     """
     map_col, map_row, _ = cartesian_maps(geometry, width_px, ground)
     rate = None
@@ -256,13 +258,13 @@ def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int,
         spacing = np.deg2rad(geometry.fov_deg) / (geometry.n_beams - 1)
         rate = np.where(map_col >= 0, bearing_per_azimuth(geometry, width_px) / spacing,
                         0.0).astype(np.float32)
-    if levels == 0:
-        return map_col, map_row, rate
-    polar_levels = levels if polar_levels is None else polar_levels
-    scale = np.float32(2**polar_levels)
-    return (decimated_map(map_col, levels, polar_levels),
-            decimated_map(map_row, levels, polar_levels),
-            None if rate is None else rate[::2**levels, ::2**levels] / scale)
+    if levels > 0:
+        polar_levels = levels if polar_levels is None else polar_levels
+        map_col = decimated_map(map_col, levels, polar_levels)
+        map_row = decimated_map(map_row, levels, polar_levels)
+        rate = None if rate is None else rate[::2**levels, ::2**levels] / np.float32(
+            2**polar_levels)
+    return np.maximum(map_col, 0.0), np.maximum(map_row, 0.0), rate
 
 
 def decimated_map(full: np.ndarray, levels: int, polar_levels: int | None = None
