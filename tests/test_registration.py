@@ -272,6 +272,36 @@ def test_sonar_translation_in_metres():
     assert abs(res.dtheta_rad) < np.deg2rad(0.2)
 
 
+def test_polar_image_finer_than_the_fan_is_decimated_first():
+    # 1.95 cm bins against 1.77 cm fan pixels (default sonar, 1024 px): none; 0.59 cm
+    # (native 768 x 1666): one; capped at the fan's working level.
+    default = SonarGeometry()
+    native = SonarGeometry(n_beams=768, n_range_bins=1666, range_min_m=0.0)
+    res = cartesian_maps(default, 1024, True)[2]
+    assert correlator.sonar_levels(default, res, 1) == 0
+    assert correlator.sonar_levels(native, res, 1) == 1
+    assert correlator.sonar_levels(native, res, 2) == 1
+    assert correlator.sonar_levels(native, 4 * res, 2) == 2
+    # Decimated first, a fine sonar still gives the motion (a turn about the sonar, the
+    # robot centre put there as in test_rotation_sign_and_value; 0.39 cm bins, 1.69 cm fan pixels
+    # at 512 px: two levels, capped at the default fan working level, one).
+    geom = SonarGeometry(fov_deg=120.0, n_beams=768, n_range_bins=1024, range_min_m=1.0,
+                         range_max_m=5.0, tilt_deg=0.0, height_m=0.0, mount_x_m=0.0)
+    res = cartesian_maps(geom, 512, True)[2]
+    assert correlator.sonar_levels(geom, res, 2) == 2
+    assert correlator.sonar_levels(geom, res, 1) == 1
+    spacing = np.deg2rad(120.0) / 767
+    rng = np.random.default_rng(8)
+    tex = texture(rng, (1200, 1200), sigma=4.0)
+    dtheta, x, y = 6.0 * spacing, 0.05, 0.0
+    p1 = polar_view(tex, geom, 0.0, 0.0, 0.0, 0.01)
+    p2 = polar_view(tex, geom, x, y, dtheta, 0.01)
+    r = register_sonar(p1, p2, geom, width_px=512)
+    # Measured: 0.07 beams, 0.1 and 0.4 mm (0.10 beams without the decimation).
+    assert r.dtheta_rad == pytest.approx(dtheta, abs=0.15 * spacing)
+    assert r.x_m == pytest.approx(x, abs=0.001) and abs(r.y_m) < 0.0015
+
+
 def test_forward_motion_does_not_read_as_rotation_on_one_sided_content():
     # Driving forward moves content at bearing phi about the robot centre by d sin(phi) / rho
     # in bearing: with texture on the left only, the polar column shift reads as a right

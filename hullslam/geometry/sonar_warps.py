@@ -167,41 +167,43 @@ def decimated_fan_mask(geometry: SonarGeometry, width_px: int, levels: int,
 
 
 def rotated_fan(polar: np.ndarray, geometry: SonarGeometry, width_px: int, dtheta: float,
-                ground: bool, levels: int, decimated: bool = False) -> np.ndarray:
+                ground: bool, levels: int, polar_levels: int = 0) -> np.ndarray:
     """A polar image on the Cartesian fan rotated back by dtheta (``rotated_fan_columns``),
     at the working level ``levels``.
 
-    ``polar`` is the full-resolution image, smoothed along range as the fan's pyrDown steps
-    would (``fan_prefilter``) and resampled straight onto the working-level fan (4^levels
-    times fewer pixels than the full fan); with ``decimated`` it is already decimated
-    ``levels`` times (a little less sharp across beams: for coarse passes). Replicating
-    the edge beam fills the wedge rotated out of the field of view; the window is zero at the
-    fan edge, so the fill carries little weight and no hard edge.
+    ``polar`` is the image after ``polar_levels`` (<= ``levels``) pyrDown steps, smoothed as
+    ``levels`` pyrDown steps of the full fan would have (``fan_prefilter``) and resampled
+    straight onto the working-level fan (4^levels times fewer pixels than the full fan).
+    Replicating the edge beam fills the wedge rotated out of the field of view; the window
+    is zero at the fan edge, so the fill carries little weight and no hard edge.
     """
-    at = levels if decimated else 0
-    _, map_row, _ = fan_maps(geometry, width_px, ground, levels, at)
-    src = polar if decimated else fan_prefilter(polar, geometry, width_px, ground, levels)
-    return cv2.remap(src, rotated_fan_columns(geometry, width_px, dtheta, ground, levels, at),
+    _, map_row, _ = fan_maps(geometry, width_px, ground, levels, polar_levels)
+    src = fan_prefilter(polar, geometry, width_px, ground, levels, polar_levels)
+    return cv2.remap(src, rotated_fan_columns(geometry, width_px, dtheta, ground, levels,
+                                              polar_levels),
                      map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def fan_prefilter(polar: np.ndarray, geometry: SonarGeometry, width_px: int, ground: bool,
-                  levels: int) -> np.ndarray:
-    """The full-resolution polar image smoothed for a fan sampled at the working level
-    ``levels`` straight from it: a Gaussian of the std of ``levels`` pyrDown steps on the
-    full fan (sqrt((4^l - 1) / 3) fan px), in range bins, along range and (the same number of
-    cells) across beams.
+                  levels: int, polar_levels: int = 0) -> np.ndarray:
+    """A polar image after ``polar_levels`` pyrDown steps, smoothed for a fan sampled at the
+    working level ``levels`` straight from it: a Gaussian of the std of ``levels`` pyrDown
+    steps on the full fan (sqrt((4^l - 1) / 3) fan px, in range bins) less the pyrDown steps
+    the image had (variances subtract), along range and (the same number of cells) across
+    beams; unchanged when nothing is left (the default sonar's bins are coarser than the fan's
+    pixels).
 
     Across beams this smooths more than the full fan's pyrDown did at far range (where the
     fan oversamples the beams): on rendered driving pairs the translation error fell (mean
     absolute 2.4 -> 2.0 mm forward and 3.9 -> 2.7 mm sideways at 256 x 512, 4.7 -> 2.5 and
     3.6 -> 2.1 mm at 768 x 1666; range only: 2.2 / 3.8 and 3.4 / 3.9 mm), see
     benchmarks/registration, "Speed"."""
-    if levels == 0:
-        return polar
     _, _, res = cartesian_maps(geometry, width_px, ground)
-    sigma = np.sqrt((4.0**levels - 1.0) / 3.0) * res / geometry.range_resolution_m
-    k = _gaussian_kernel(float(sigma))
+    var = ((4.0**levels - 1.0) / 3.0 * (res / geometry.range_resolution_m) ** 2
+           - (4.0**polar_levels - 1.0) / 3.0)
+    if var <= 1e-6:
+        return polar
+    k = _gaussian_kernel(float(np.sqrt(var)) / 2**polar_levels)
     return cv2.sepFilter2D(polar, -1, k, k, borderType=cv2.BORDER_REPLICATE)
 
 

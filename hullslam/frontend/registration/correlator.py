@@ -86,14 +86,21 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
                                                           mount_y_m=0.0)
     ground = params.ground_plate
     map_col, map_row, res = cartesian_maps(geometry, width_px, ground)
-    pp, pcart = params.polar, params.cartesian
+    pcart = params.cartesian
     # Log and fixed-pattern removal once, in the sonar's polar domain where the range
     # profile and the beam gains are separable; every later step uses the cleaned images.
-    a, b = _condition(a, valid, pp), _condition(b, valid, pp)
+    a, b = _condition(a, valid, params.polar), _condition(b, valid, params.polar)
+    # A polar image finer than the fan is decimated first (`sonar_levels`): the fans are
+    # sampled from it, the polar stages run that many levels lower.
+    k = sonar_levels(geometry, res, pcart.pyramid_levels)
+    a_k, b_k = decimate(a, k), decimate(b, k)
+    params = _polar_levels_lower(params, k)
+    pp = params.polar
     grid = robot_polar_grid(centred, pp.pyramid_levels, ground)
-    a_dec, b_dec = decimate(a, pp.pyramid_levels), decimate(b, pp.pyramid_levels)
+    a_dec = decimate(a_k, pp.pyramid_levels - k)
+    b_dec = decimate(b_k, pp.pyramid_levels - k)
     rp1 = to_robot_polar(a_dec, grid)
-    fan1 = rotated_fan(a, geometry, width_px, 0.0, ground, pcart.pyramid_levels)
+    fan1 = rotated_fan(a_k, geometry, width_px, 0.0, ground, pcart.pyramid_levels, k)
     if valid is None:
         rot_window = _grid_window(centred, pp, ground)
         fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
@@ -102,16 +109,17 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         rot_window, fan_window = _masked_windows(np.packbits(valid).tobytes(), centred,
                                                  params, width_px)
     rp2 = to_robot_polar(b_dec, grid)
-    start = None
+    start = rot_start = None
     if params.forward_warp:
         # Coarse rotation, then coarse translation on the fans: the forward motion, which
         # frame 2's polar image is resampled without (see DefaultPreset.forward_warp).
         scale_p, scale_c = 2**pp.pyramid_levels, 2**pcart.pyramid_levels
-        dtheta_c = _coarse_shift(rp1, rp2, rot_window, pp)[0] * scale_p * grid.spacing_rad
+        tx_c = _coarse_shift(rp1, rp2, rot_window, pp)[0]
+        dtheta_c = tx_c * scale_p * grid.spacing_rad
         b_fan = b_dec if pcart.pyramid_levels == pp.pyramid_levels else decimate(
-            b, pcart.pyramid_levels)
-        start = _coarse_shift(fan1, rotated_fan(b_fan, geometry, width_px, dtheta_c,
-                                                ground, pcart.pyramid_levels, True),
+            b_k, pcart.pyramid_levels - k)
+        start = _coarse_shift(fan1, rotated_fan(b_fan, geometry, width_px, dtheta_c, ground,
+                                                pcart.pyramid_levels, pcart.pyramid_levels),
                               fan_window, pcart)
         forward = forward_of_centre(centred, dtheta_c, start[1] * scale_c * res,
                                     start[0] * scale_c * res)
@@ -123,9 +131,12 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # it pulls a turn's column shift towards zero (-10 mdeg at 1.4 deg and 6 cm).
         rot_window = cv2.multiply(rot_window,
                                   taper_window(inside, _taper_px(inside.shape, pp)))
-    rot = _correlate_default(rp1, rp2, rot_window, pp)
+        # Frame 2 with the forward motion out is frame 1 turned: the coarse column shift
+        # (and no row shift) starts the final pass, no second coarse pass.
+        rot_start = (tx_c, 0.0)
+    rot = _correlate_default(rp1, rp2, rot_window, pp, rot_start)
     dtheta = rot.tx_px * grid.spacing_rad
-    fan2 = rotated_fan(b, geometry, width_px, dtheta, ground, pcart.pyramid_levels)
+    fan2 = rotated_fan(b_k, geometry, width_px, dtheta, ground, pcart.pyramid_levels, k)
     # The coarse translation (if made) starts the final pass: the rotation changed it by
     # a fraction of a pixel, and it only places the windows and the search.
     trans = _correlate_default(fan1, fan2, fan_window, pcart, start)
@@ -145,6 +156,28 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
             trans = replace(trans, tx_px=y_ecc / res, ty_px=x_ecc / res)
             refined = True
     return sonar_registration(rot, trans, dtheta, dtheta_dtx, res, refined, t0)
+
+
+def sonar_levels(geometry: SonarGeometry, resolution_m: float, fan_levels: int) -> int:
+    """pyrDown steps that bring a polar image to the fan's sampling: the most (at most
+    ``fan_levels``, the fan's working level) that leave range bins no coarser than a fan
+    pixel of ``resolution_m``. 0 for the default sonar (1.95 cm bins, 1.77 cm pixels at
+    1024 px), 1 for the native 768 x 1666 one (0.59 cm bins)."""
+    k = 0
+    while k < fan_levels and geometry.range_resolution_m * 2 ** (k + 1) <= resolution_m:
+        k += 1
+    return k
+
+
+def _polar_levels_lower(params: DefaultPreset, k: int) -> DefaultPreset:
+    """``params`` with the polar stages ``k`` pyrDown steps lower and the Gaussian weight as
+    wide in the sonar's cells (``peak_sigma_px`` counts the polar image's pixels after
+    ``sonar_levels`` steps)."""
+    if k == 0:
+        return params
+    pp = params.polar
+    return params.model_copy(update={"polar": pp.model_copy(update={
+        "pyramid_levels": pp.pyramid_levels + k, "peak_sigma_px": pp.peak_sigma_px * 2**k})})
 
 
 def _condition(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams) -> np.ndarray:
