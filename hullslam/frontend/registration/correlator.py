@@ -191,13 +191,17 @@ def _condition(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams) -> n
         sub = x[::4, ::4]
         level = float(sub.mean() if valid is None else sub[valid[::4, ::4]].mean())
         offset = max(p.log_offset * level, 1e-6)
-        x = cv2.log(cv2.max(x, 0.0) + np.float32(offset))
+        x = cv2.max(x, 0.0)  # a new array: the steps below work in place
+        np.add(x, np.float32(offset), out=x)
+        cv2.log(x, dst=x)
+    elif p.remove_fixed_pattern:
+        x = x.copy()
     if p.remove_fixed_pattern:
         # Near-range glare and beam-pattern stripes do not move with the scene: remove the
         # row means (range profile) and column means (beam gains) inside the data area.
         if valid is None:
-            x = x - x.mean(axis=1, keepdims=True)
-            x = x - x.mean(axis=0, keepdims=True)
+            x -= x.mean(axis=1, keepdims=True)
+            x -= x.mean(axis=0, keepdims=True)
         else:
             w = valid.astype(np.float32)
             x = x * w
