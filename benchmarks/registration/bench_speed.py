@@ -7,7 +7,10 @@ frame 2 4 cm ahead of frame 1 (the weld-line runs' step at n_f = 3). `default`:
 sonar odometry calls it, width_px 1024). cv2.phaseCorrelate: translation only, on the two
 Cartesian fans (565 x 1024 at both sizes: the odometry's fan width) made beforehand, i.e. with
 less work than `default` does. The methods alternate on the same pair, ``--reps`` times each
-after two warm-up calls; the table has the median and the ratio of the medians.
+after two warm-up calls; the table has the medians of the wall-clock time and of the
+process's CPU time (``time.process_time``: one thread each, so it is the time the call ran;
+it does not count the time other jobs on the cores took the CPU, which the wall clock does)
+and the ratios of the medians.
 
 ``--accuracy N``: a second table, the errors of ``register_sonar`` against the renderer's truth
 on N driving pairs per size (the check that a speed change did not cost accuracy): frame 2
@@ -89,8 +92,9 @@ def main() -> None:
     ap.add_argument("--accuracy", type=int, default=0, metavar="N",
                     help="also the errors on N driving pairs per size")
     args = ap.parse_args()
-    print("| sonar | fan | default rotation + translation, median ms | cv2.phaseCorrelate "
-          "translation, median ms | ratio |\n|---|---|---|---|---|")
+    print("| sonar | fan | default rotation + translation, median ms (CPU ms) | "
+          "cv2.phaseCorrelate translation, median ms (CPU ms) | ratio (CPU) |\n"
+          "|---|---|---|---|---|")
     for label, changes in SIZES.items():
         sonar = SonarConfig().model_copy(update=changes)
         geometry = sonar.geometry()
@@ -99,16 +103,17 @@ def main() -> None:
         f2, _ = polar_to_cartesian(p2.astype(np.float32), geometry, WIDTH_PX)
         ours, theirs = [], []
         for k in range(args.reps + 2):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             register_sonar(p1, p2, geometry, width_px=WIDTH_PX)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             cv2.phaseCorrelate(f1, f2)
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             if k >= 2:
-                ours.append(t1 - t0)
-                theirs.append(t2 - t1)
-        a, b = 1e3 * np.median(ours), 1e3 * np.median(theirs)
-        print(f"| {label} | {f1.shape[0]} x {f1.shape[1]} | {a:.1f} | {b:.1f} | {a / b:.2f} |")
+                ours.append((t1 - t0, c1 - c0))
+                theirs.append((t2 - t1, c2 - c1))
+        (a, a_cpu), (b, b_cpu) = (1e3 * np.median(t, axis=0) for t in (ours, theirs))
+        print(f"| {label} | {f1.shape[0]} x {f1.shape[1]} | {a:.1f} ({a_cpu:.1f}) | "
+              f"{b:.1f} ({b_cpu:.1f}) | {a / b:.2f} ({a_cpu / b_cpu:.2f}) |")
     if args.accuracy > 0:
         print("\n| sonar | pairs | rot mean abs mdeg | rot mean mdeg | forward mean abs mm | "
               "forward mean mm | sideways mean abs mm | sideways mean mm |\n"

@@ -172,14 +172,13 @@ def rotated_fan(polar: np.ndarray, geometry: SonarGeometry, width_px: int, dthet
     at the working level ``levels``.
 
     ``polar`` is the image after ``polar_levels`` (<= ``levels``) pyrDown steps, smoothed as
-    ``levels`` pyrDown steps of the full fan would have (``fan_prefilter``) and resampled
+    ``levels`` pyrDown steps of the full fan would have (``fan_prefilter``); it is resampled
     straight onto the working-level fan (4^levels times fewer pixels than the full fan).
     Replicating the edge beam fills the wedge rotated out of the field of view; the window
     is zero at the fan edge, so the fill carries little weight and no hard edge.
     """
     _, map_row, _ = fan_maps(geometry, width_px, ground, levels, polar_levels)
-    src = fan_prefilter(polar, geometry, width_px, ground, levels, polar_levels)
-    return cv2.remap(src, rotated_fan_columns(geometry, width_px, dtheta, ground, levels,
+    return cv2.remap(polar, rotated_fan_columns(geometry, width_px, dtheta, ground, levels,
                                               polar_levels),
                      map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 

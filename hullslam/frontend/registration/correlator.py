@@ -42,6 +42,7 @@ from hullslam.geometry.sonar_warps import (
     decimate_mask,
     decimated_fan_mask,
     fan_pixel_to_sonar,
+    fan_prefilter,
     forward_of_centre,
     forward_removed_polar,
     polar_mask_on_fan,
@@ -87,20 +88,26 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
     ground = params.ground_plate
     map_col, map_row, res = cartesian_maps(geometry, width_px, ground)
     pcart = params.cartesian
+    # A polar image finer than the fan is decimated first (`sonar_levels`, after the log):
+    # the fans are sampled from it, the polar stages run that many levels lower.
+    k = sonar_levels(geometry, res, pcart.pyramid_levels)
     # Log and fixed-pattern removal once, in the sonar's polar domain where the range
     # profile and the beam gains are separable; every later step uses the cleaned images.
-    a, b = _condition(a, valid, params.polar), _condition(b, valid, params.polar)
-    # A polar image finer than the fan is decimated first (`sonar_levels`): the fans are
-    # sampled from it, the polar stages run that many levels lower.
-    k = sonar_levels(geometry, res, pcart.pyramid_levels)
-    a_k, b_k = decimate(a, k), decimate(b, k)
+    # The removal is linear and runs after the decimation (4^k times fewer pixels).
+    valid_k = None if valid is None or k == 0 else decimate_mask(valid, k)
+    a_k, b_k = (_remove_fixed_pattern(decimate(_log_intensity(x, valid, params.polar), k),
+                                      valid if k == 0 else valid_k, params.polar)
+                for x in (a, b))
     params = _polar_levels_lower(params, k)
     pp = params.polar
     grid = robot_polar_grid(centred, pp.pyramid_levels, ground)
     a_dec = decimate(a_k, pp.pyramid_levels - k)
     b_dec = decimate(b_k, pp.pyramid_levels - k)
     rp1 = to_robot_polar(a_dec, grid)
-    fan1 = rotated_fan(a_k, geometry, width_px, 0.0, ground, pcart.pyramid_levels, k)
+    # Both fans from the images smoothed for the working-level fan.
+    a_fan, b_fan = (fan_prefilter(x, geometry, width_px, ground, pcart.pyramid_levels, k)
+                    for x in (a_k, b_k))
+    fan1 = rotated_fan(a_fan, geometry, width_px, 0.0, ground, pcart.pyramid_levels, k)
     if valid is None:
         rot_window = _grid_window(centred, pp, ground)
         fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
@@ -116,11 +123,14 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         scale_p, scale_c = 2**pp.pyramid_levels, 2**pcart.pyramid_levels
         tx_c = _coarse_shift(rp1, rp2, rot_window, pp)[0]
         dtheta_c = tx_c * scale_p * grid.spacing_rad
-        b_fan = b_dec if pcart.pyramid_levels == pp.pyramid_levels else decimate(
-            b_k, pcart.pyramid_levels - k)
-        start = _coarse_shift(fan1, rotated_fan(b_fan, geometry, width_px, dtheta_c, ground,
-                                                pcart.pyramid_levels, pcart.pyramid_levels),
-                              fan_window, pcart)
+        # The coarse fan from frame 2 at the fan's working level (the polar stage's image
+        # when it is at that level; smoothing as for the fans on top, if any is left).
+        lc = pcart.pyramid_levels
+        b_coarse = b_fan if lc == k else fan_prefilter(
+            b_dec if pp.pyramid_levels == lc else decimate(b_k, lc - k), geometry, width_px,
+            ground, lc, lc)
+        start = _coarse_shift(fan1, rotated_fan(b_coarse, geometry, width_px, dtheta_c,
+                                                ground, lc, lc), fan_window, pcart)
         forward = forward_of_centre(centred, dtheta_c, start[1] * scale_c * res,
                                     start[0] * scale_c * res)
         # On an arc without sideslip the centre also moves -forward tan(dtheta / 2)
@@ -136,7 +146,7 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         rot_start = (tx_c, 0.0)
     rot = _correlate_default(rp1, rp2, rot_window, pp, rot_start)
     dtheta = rot.tx_px * grid.spacing_rad
-    fan2 = rotated_fan(b_k, geometry, width_px, dtheta, ground, pcart.pyramid_levels, k)
+    fan2 = rotated_fan(b_fan, geometry, width_px, dtheta, ground, pcart.pyramid_levels, k)
     # The coarse translation (if made) starts the final pass: the rotation changed it by
     # a fraction of a pixel, and it only places the windows and the search.
     trans = _correlate_default(fan1, fan2, fan_window, pcart, start)
@@ -146,8 +156,9 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # ECC has no sub-pixel peak model: keep its fans at least _ECC_MIN_WIDTH_PX wide.
         levels = min(pcart.pyramid_levels,
                      max(int(np.floor(np.log2(width_px / _ECC_MIN_WIDTH_PX))), 0))
-        plain1, plain2 = (cv2.remap(x, map_col, map_row, cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_REPLICATE) for x in (a, b))
+        plain1, plain2 = (cv2.remap(_condition(x, valid, pp), map_col, map_row,
+                                    cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                          for x in (a, b))
         ecc = _refine_rigid(decimate(plain1, levels), decimate(plain2, levels),
                             geometry, width_px, levels,
                             (dtheta, trans.ty_px * res, trans.tx_px * res), ground)
@@ -185,20 +196,29 @@ def _condition(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams) -> n
 
     ``valid`` (bool, image shape) marks the data area; None means the whole image.
     """
-    x = img
-    if p.log_intensity:
-        # The offset needs the mean level only roughly: every 4th pixel and row is plenty.
-        sub = x[::4, ::4]
-        level = float(sub.mean() if valid is None else sub[valid[::4, ::4]].mean())
-        offset = max(p.log_offset * level, 1e-6)
-        x = cv2.max(x, 0.0)  # a new array: the steps below work in place
-        np.add(x, np.float32(offset), out=x)
-        cv2.log(x, dst=x)
-    elif p.remove_fixed_pattern:
-        x = x.copy()
+    return _remove_fixed_pattern(_log_intensity(img, valid, p), valid, p)
+
+
+def _log_intensity(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams
+                   ) -> np.ndarray:
+    """log(I + offset) (``p.log_intensity``; else a copy), float32, a new array."""
+    if not p.log_intensity:
+        return np.array(img, dtype=np.float32)
+    # The offset needs the mean level only roughly: every 4th pixel and row is plenty.
+    sub = img[::4, ::4]
+    level = float(sub.mean() if valid is None else sub[valid[::4, ::4]].mean())
+    offset = max(p.log_offset * level, 1e-6)
+    x = cv2.max(img, 0.0)  # a new array: the steps below work in place
+    np.add(x, np.float32(offset), out=x)
+    return cv2.log(x, dst=x)
+
+
+def _remove_fixed_pattern(x: np.ndarray, valid: np.ndarray | None, p: DefaultParams
+                          ) -> np.ndarray:
+    """Near-range glare and beam-pattern stripes do not move with the scene: the row means
+    (range profile) and column means (beam gains) inside the data area removed
+    (``p.remove_fixed_pattern``), in place where there is no mask; float32."""
     if p.remove_fixed_pattern:
-        # Near-range glare and beam-pattern stripes do not move with the scene: remove the
-        # row means (range profile) and column means (beam gains) inside the data area.
         if valid is None:
             x -= x.mean(axis=1, keepdims=True)
             x -= x.mean(axis=0, keepdims=True)
