@@ -16,9 +16,13 @@ UNINFORMATIVE_VAR_PX2 = 1.0e4
 
 
 def peak_to_sidelobe_ratio(surface: np.ndarray, peak: float) -> float:
-    """PSR = (peak - mean) / std over the whole surface (eq. 6-17; MATLAB std, ddof = 1)."""
-    s = float(np.std(surface, ddof=1))
-    return (peak - float(np.mean(surface))) / s if s > 0 else float("inf")
+    """PSR = (peak - mean) / std over the whole surface (eq. 6-17; MATLAB std, ddof = 1).
+
+    One pass (cv2.meanStdDev, double accumulation; its std has ddof = 0)."""
+    mean, std = cv2.meanStdDev(surface)
+    n = surface.size
+    s = float(std[0, 0]) * np.sqrt(n / (n - 1))
+    return (peak - float(mean[0, 0])) / s if s > 0 else float("inf")
 
 
 def secondary_peak_ratio(surface: np.ndarray, row: int, col: int, exclude_px: int) -> float:
@@ -37,9 +41,10 @@ def secondary_peak_ratio(surface: np.ndarray, row: int, col: int, exclude_px: in
     peak = float(surface[row, col])
     if not peak > 0:
         return float("nan")
-    rest = np.roll(surface, (h // 2 - row, w // 2 - col), axis=(0, 1))
     n_r, n_c = min(exclude_px, h // 2), min(exclude_px, w // 2)
-    rest[h // 2 - n_r:h // 2 + n_r + 1, w // 2 - n_c:w // 2 + n_c + 1] = -np.inf
+    rest = surface.copy()
+    rest[np.ix_((row + np.arange(-n_r, n_r + 1)) % h, (col + np.arange(-n_c, n_c + 1)) % w)] = (
+        -np.inf)
     return max(float(rest.max()), 0.0) / peak
 
 

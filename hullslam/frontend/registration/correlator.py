@@ -140,7 +140,7 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # The cells that left the fan hold 0, an edge fixed in frame 2: tapered out, or
         # it pulls a turn's column shift towards zero (-10 mdeg at 1.4 deg and 6 cm).
         rot_window = cv2.multiply(rot_window,
-                                  taper_window(inside, _taper_px(inside.shape, pp)))
+                                  taper_window(inside, _taper_px(inside.shape, pp), False))
         # Frame 2 with the forward motion out is frame 1 turned: the coarse column shift
         # (and no row shift) starts the final pass, no second coarse pass.
         rot_start = (tx_c, 0.0)
@@ -540,7 +540,7 @@ def _gaussian_weight(shape: tuple[int, int], sigma_px: float) -> np.ndarray:
     return np.exp(-2.0 * np.pi**2 * sigma_px**2 * (fy**2 + fx**2)).astype(np.float32)
 
 
-def taper_window(mask: np.ndarray, taper_px: float) -> np.ndarray:
+def taper_window(mask: np.ndarray, taper_px: float, exact: bool = True) -> np.ndarray:
     """Smooth apodisation window shaped to a valid-data mask.
 
     w = (1 - cos(pi * min(d / T, 1))) / 2 with d the Euclidean distance to the nearest
@@ -551,13 +551,16 @@ def taper_window(mask: np.ndarray, taper_px: float) -> np.ndarray:
     Args:
         mask: (H, W) bool or 0/1, True where the image has data.
         taper_px: taper width T in pixels.
+        exact: the exact distance (``distance_to_invalid``); False: OpenCV's 5 x 5 chamfer
+            approximation (within 2 %, 2.5x cheaper: for the per-pair windows).
 
     Returns:
         (H, W) float32 window in [0, 1].
     """
     m = np.zeros((mask.shape[0] + 2, mask.shape[1] + 2), np.uint8)
     m[1:-1, 1:-1] = np.asarray(mask, dtype=bool)
-    d = distance_to_invalid(m)[1:-1, 1:-1]
+    d = (distance_to_invalid(m) if exact else cv2.distanceTransform(
+        m, cv2.DIST_L2, cv2.DIST_MASK_5))[1:-1, 1:-1]
     ramp = np.minimum(d / max(taper_px, 1e-6), 1.0)
     return (0.5 - 0.5 * np.cos(np.pi * ramp)).astype(np.float32)
 
