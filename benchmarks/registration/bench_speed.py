@@ -10,7 +10,10 @@ less work than `default` does. The methods alternate on the same pair, ``--reps`
 after two warm-up calls; the table has the medians of the wall-clock time and of the
 process's CPU time (``time.process_time``: one thread each, so it is the time the call ran;
 it does not count the time other jobs on the cores took the CPU, which the wall clock does)
-and the ratios of the medians.
+and the ratios of the medians. glibc's malloc is told to keep freed memory
+(``mallopt``: no trimming, no mmap for large blocks) so that neither method page-faults its
+temporaries in anew on every call: without it cv2.phaseCorrelate's ~9 MB buffers took 2-3x
+its steady time in whichever size ran first (20-29 against 9 CPU ms).
 
 ``--accuracy N``: a second table, the errors of ``register_sonar`` against the renderer's truth
 on N driving pairs per size (the check that a speed change did not cost accuracy): frame 2
@@ -24,6 +27,8 @@ rotation (mdeg) and the forward and sideways motion (mm), in the sonar frame.
 from __future__ import annotations
 
 import argparse
+import ctypes
+import ctypes.util
 import os
 import time
 
@@ -42,6 +47,16 @@ from hullslam.sim.sonar import SonarRenderer  # noqa: E402
 
 cv2.setNumThreads(1)
 WIDTH_PX = 1024
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc malloc.h
+
+
+def keep_freed_memory() -> None:
+    """glibc: never trim the heap, never mmap large blocks (no-op elsewhere)."""
+    name = ctypes.util.find_library("c")
+    libc = ctypes.CDLL(name) if name else None
+    if libc is not None and hasattr(libc, "mallopt"):
+        libc.mallopt(_M_TRIM_THRESHOLD, 1 << 30)
+        libc.mallopt(_M_MMAP_THRESHOLD, 1 << 30)
 SIZES = {"default (256 x 512)": {}, "native (768 x 1666)": {"n_beams": 768,
                                                          "n_range_bins": 1666,
                                                          "range_min_m": 0.0}}
@@ -92,6 +107,7 @@ def main() -> None:
     ap.add_argument("--accuracy", type=int, default=0, metavar="N",
                     help="also the errors on N driving pairs per size")
     args = ap.parse_args()
+    keep_freed_memory()
     print("| sonar | fan | default rotation + translation, median ms (CPU ms) | "
           "cv2.phaseCorrelate translation, median ms (CPU ms) | ratio (CPU) |\n"
           "|---|---|---|---|---|")
