@@ -302,6 +302,27 @@ def test_polar_image_finer_than_the_fan_is_decimated_first():
     assert r.x_m == pytest.approx(x, abs=0.001) and abs(r.y_m) < 0.0015
 
 
+@pytest.mark.parametrize("ground", [True, False])
+def test_forward_removed_polar_is_the_moved_mount_remap(ground):
+    # The per-pair maps from cached rays equal the direct ones of the mount moved by the
+    # translation (robot_polar_maps), in the cells used and in the image.
+    from dataclasses import replace
+
+    from hullslam.geometry import sonar_warps as sw
+
+    geom = SonarGeometry()
+    grid = sw.robot_polar_grid(geom, 1, ground)
+    img = np.random.default_rng(4).random((256, 128)).astype(np.float32)
+    for f, left in [(0.04, 0.001), (0.12, -0.02), (-0.03, 0.0)]:
+        moved = replace(geom, mount_x_m=geom.mount_x_m + f, mount_y_m=geom.mount_y_m + left)
+        map_col, map_row = sw.robot_polar_maps(moved, 1, grid.rho_m, grid.phi_rad, ground)
+        direct = cv2.remap(img, map_col, map_row, cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_CONSTANT)
+        image, inside = sw.forward_removed_polar(img, geom, 1, ground, f, left)
+        assert np.array_equal(inside, map_col >= 0)
+        assert np.abs(image - direct).max() < 1e-4  # measured 2-3e-5
+
+
 def test_forward_motion_does_not_read_as_rotation_on_one_sided_content():
     # Driving forward moves content at bearing phi about the robot centre by d sin(phi) / rho
     # in bearing: with texture on the left only, the polar column shift reads as a right

@@ -10,7 +10,7 @@ the sonar are cached.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -124,26 +124,88 @@ def forward_of_centre(geometry: SonarGeometry, dtheta: float, x_m: float, y_m: f
     return float(c * tx + s * ty)
 
 
-def forward_removed_polar(polar_dec: np.ndarray, geometry: SonarGeometry,
-                          grid: RobotPolarGrid, levels: int, ground: bool, forward_m: float,
-                          left_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Frame 2's decimated polar image on the centred grid with a translation taken out.
+def forward_removed_polar(polar_dec: np.ndarray, geometry: SonarGeometry, levels: int,
+                          ground: bool, forward_m: float, left_m: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Frame 2's decimated polar image on the centred grid (``robot_polar_grid(geometry,
+    levels, ground)``) with a translation taken out.
 
     Cell (rho, phi) samples frame 2 at the point (forward_m, left_m) (frame 2's axes) behind
     rho (cos phi, sin phi): if frame 2 is frame 1 moved by that and turned about the centre,
-    the result is frame 1 turned only, a pure column shift of ``grid``. The maps are
-    computed per call (~1 ms): the motion changes with every pair.
+    the result is frame 1 turned only, a pure column shift of the grid. The maps are those
+    of ``robot_polar_maps`` with the mount moved by the translation (to ~1e-5 px), computed
+    per call from the cached rays of the grid's cells (``_moved_rays``: no arctan2 per cell).
 
     Returns:
         The image (float32, 0 where the point is outside the fan) and where it is inside
         (bool, the grid's shape).
     """
-    shifted = replace(geometry, mount_x_m=geometry.mount_x_m + forward_m,
-                      mount_y_m=geometry.mount_y_m + left_m)
-    map_col, map_row = robot_polar_maps(shifted, levels, grid.rho_m, grid.phi_rad, ground)
-    image = cv2.remap(polar_dec, map_col, map_row, cv2.INTER_LINEAR,
-                      borderMode=cv2.BORDER_CONSTANT)
-    return image, map_col >= 0
+    bearing, rng = _moved_rays(geometry, levels, ground, forward_m, left_m)
+    scale = 2.0**levels
+    if geometry.bearings_deg is None:  # uniform beams: the linear map, in float32
+        half = np.deg2rad(geometry.fov_deg) / 2.0
+        per_rad = (geometry.n_beams - 1) / (2.0 * half)
+        col = cv2.addWeighted(bearing, -per_rad / scale, bearing, 0.0, half * per_rad / scale)
+        col_max = (geometry.n_beams - 1) / scale
+    else:
+        col = (geometry.column_of_bearing(bearing) / scale).astype(np.float32)
+        col_max = np.inf
+    row = cv2.addWeighted(rng, 1.0 / (geometry.range_resolution_m * scale), rng, 0.0,
+                          -geometry.range_min_m / (geometry.range_resolution_m * scale))
+    row_max = (geometry.n_range_bins - 1) / scale
+    inside = (col >= 0.0) & (col <= col_max) & (row >= 0.0) & (row <= row_max)
+    col[~inside] = -1.0
+    row[~inside] = -1.0
+    image = cv2.remap(polar_dec, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    return image, inside
+
+
+@lru_cache(maxsize=8)
+def _grid_rays(geometry: SonarGeometry, levels: int, ground: bool
+               ) -> tuple[np.ndarray, ...]:
+    """Per cell of ``robot_polar_grid(geometry, levels, ground)`` (float32): the point (x, y)
+    in the sonar frame (on the plate from the sonar's foot when ``ground``), the forward
+    coordinate x_s its bearing is measured with (x cos t + h sin t on the plate, see
+    ``plate_to_polar``; x on the slant fan), the bearing atan2(y, x_s), x_s^2 + y^2 and the
+    squared slant range x^2 + y^2 (+ h^2 on the plate)."""
+    grid = robot_polar_grid(geometry, levels, ground)
+    x = grid.rho_m[:, None] * np.cos(grid.phi_rad)[None, :] - geometry.mount_x_m
+    y = grid.rho_m[:, None] * np.sin(grid.phi_rad)[None, :] - geometry.mount_y_m
+    tilt = np.deg2rad(geometry.tilt_deg)
+    xs = x * np.cos(tilt) + geometry.height_m * np.sin(tilt) if ground else x
+    h2 = geometry.height_m**2 if ground else 0.0
+    return tuple(v.astype(np.float32) for v in (x, y, xs, np.arctan2(y, xs), xs**2 + y**2,
+                                                 x**2 + y**2 + h2))
+
+
+def _moved_rays(geometry: SonarGeometry, levels: int, ground: bool, forward_m: float,
+                left_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(bearing, slant range) of every grid cell's point moved by (-forward_m, -left_m).
+
+    The bearing is the cell's plus the angle between the two rays, atan(cross / dot) with
+    cross = y fs - x_s l and dot = |r_s|^2 - (x_s fs + y l) (fs the forward step along x_s:
+    f cos t on the plate), by its series below 0.1 rad (truncation < 1e-12 rad, every cell
+    but a few next to the sonar) and np.arctan2 above; the range from
+    |r|^2 - 2 (x f + y l) + f^2 + l^2."""
+    x, y, xs, bearing, rs2, r2 = _grid_rays(geometry, levels, ground)
+    f, lft = float(forward_m), float(left_m)
+    fs = f * np.cos(np.deg2rad(geometry.tilt_deg)) if ground else f
+    cross = cv2.addWeighted(y, fs, xs, -lft, 0.0)
+    dot = cv2.subtract(rs2, cv2.addWeighted(xs, fs, y, lft, 0.0))
+    z = cv2.divide(cross, dot)
+    z2 = cv2.multiply(z, z)
+    poly = np.float32(1.0 / 9.0) * z2
+    for c in (-1.0 / 7.0, 1.0 / 5.0, -1.0 / 3.0):
+        poly += np.float32(c)
+        poly *= z2
+    poly += np.float32(1.0)
+    poly *= z
+    far = ~((dot > 0.0) & (np.abs(z) <= 0.1))
+    if far.any():
+        poly[far] = np.arctan2(cross[far], dot[far])
+    rng = cv2.sqrt(cv2.add(cv2.addWeighted(x, -2.0 * f, y, -2.0 * lft, 0.0),
+                           r2 + np.float32(f * f + lft * lft)))
+    return cv2.add(bearing, poly), rng
 
 
 def fan_pixel_to_sonar(geometry: SonarGeometry, width_px: int, levels: int,

@@ -135,8 +135,8 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
                                     start[0] * scale_c * res)
         # On an arc without sideslip the centre also moves -forward tan(dtheta / 2)
         # sideways in frame 2's axes (0.7 mm at 1.4 deg and 6 cm, which read as -10 mdeg).
-        rp2, inside = forward_removed_polar(b_dec, centred, grid, pp.pyramid_levels,
-                                            ground, forward, -forward * np.tan(0.5 * dtheta_c))
+        rp2, inside = forward_removed_polar(b_dec, centred, pp.pyramid_levels, ground,
+                                            forward, -forward * np.tan(0.5 * dtheta_c))
         # The cells that left the fan hold 0, an edge fixed in frame 2: tapered out, or
         # it pulls a turn's column shift towards zero (-10 mdeg at 1.4 deg and 6 cm).
         rot_window = cv2.multiply(rot_window,
