@@ -123,14 +123,22 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         scale_p, scale_c = 2**pp.pyramid_levels, 2**pcart.pyramid_levels
         tx_c = _coarse_shift(rp1, rp2, rot_window, pp)[0]
         dtheta_c = tx_c * scale_p * grid.spacing_rad
-        # The coarse fan from frame 2 at the fan's working level (the polar stage's image
-        # when it is at that level; smoothing as for the fans on top, if any is left).
-        lc = pcart.pyramid_levels
-        b_coarse = b_fan if lc == k else fan_prefilter(
-            b_dec if pp.pyramid_levels == lc else decimate(b_k, lc - k), geometry, width_px,
-            ground, lc, lc)
-        start = _coarse_shift(fan1, rotated_fan(b_coarse, geometry, width_px, dtheta_c,
-                                                ground, lc, lc), fan_window, pcart)
+        # Frame 2's coarse fan: straight at the coarse pass's level from the polar stage's
+        # image when that is finer (the default sonar); otherwise at the fans' level from
+        # frame 2 smoothed for them (native size: from its 2.4 cm bins the coarse pass lost
+        # 0.7 mdeg and 0.06 mm on the driving pairs), decimated by the coarse pass.
+        lf, lc = pcart.pyramid_levels, pcart.pyramid_levels + 1
+        if pp.pyramid_levels < lc:
+            fan2_coarse = rotated_fan(fan_prefilter(b_dec, geometry, width_px, ground, lc,
+                                                    pp.pyramid_levels),
+                                      geometry, width_px, dtheta_c, ground, lc,
+                                      pp.pyramid_levels)
+        else:
+            b_lf = b_fan if lf == k else fan_prefilter(decimate(b_k, lf - k), geometry,
+                                                       width_px, ground, lf, lf)
+            fan2_coarse = rotated_fan(b_lf, geometry, width_px, dtheta_c, ground, lf, lf)
+        start = _coarse_shift(fan1, fan2_coarse, fan_window, pcart,
+                              pp.pyramid_levels < lc)
         forward = forward_of_centre(centred, dtheta_c, start[1] * scale_c * res,
                                     start[0] * scale_c * res)
         # On an arc without sideslip the centre also moves -forward tan(dtheta / 2)
@@ -230,16 +238,17 @@ def _remove_fixed_pattern(x: np.ndarray, valid: np.ndarray | None, p: DefaultPar
     return np.ascontiguousarray(x, dtype=np.float32)
 
 
-def _coarse_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams
-                  ) -> tuple[float, float]:
+def _coarse_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams,
+                  b_coarse: bool = False) -> tuple[float, float]:
     """Content shift (tx, ty) from ``a`` to ``b`` in working px, from a phase correlation one
     pyrDown level below ``p``'s (the first pass of ``_correlate_default``; 4x cheaper FFTs,
     the fixed window biases it towards zero by a few per cent).
 
     Its Gaussian peak is at least one coarse pixel wide: a narrower one (a sharp
     ``peak_sigma_px``) locks the log-parabola to whole coarse pixels, further off than the
-    final pass's refinement reaches."""
-    a2, b2, w2 = cv2.pyrDown(a), cv2.pyrDown(b), cv2.pyrDown(window)
+    final pass's refinement reaches. ``b_coarse``: ``b`` is already at the coarse level."""
+    a2, w2 = cv2.pyrDown(a), cv2.pyrDown(window)
+    b2 = b if b_coarse else cv2.pyrDown(b)
     w2 = cv2.multiply(w2, w2)
     shape2 = _fast_shape(a2.shape)
     levels = p.pyramid_levels + 1
