@@ -8,7 +8,9 @@ towards zero, no image resampled), a log-parabola sub-pixel peak refined on the 
 surface with a local matrix DFT, and a covariance from the peak curvature and the
 size-normalised PSR, calibrated on simulated fans (benchmarks/registration). Sonar rotation:
 polar images about the robot's centre of rotation (thesis App. C-1-3, by a cached cv2.remap
-map: a turn on the spot is a pure column shift), with frame 2's resampled so that the forward
+map: a turn on the spot is a pure column shift; a polar image finer than the fan decimated to
+it first, ``sonar_levels``), both fans sampled straight at the working level from the polar
+images smoothed for it, with frame 2's resampled so that the forward
 motion (from a coarse pass) is taken out and cannot read as rotation; optionally rotation and
 translation refined jointly by a rigid ECC fit of the fans so that sideways motion does not
 read as rotation.
