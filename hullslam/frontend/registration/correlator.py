@@ -9,11 +9,10 @@ surface with a local matrix DFT, and a covariance from the peak curvature and th
 size-normalised PSR, calibrated on simulated fans (benchmarks/registration). Sonar rotation:
 polar images about the robot's centre of rotation (thesis App. C-1-3, by a cached cv2.remap
 map: a turn on the spot is a pure column shift; a polar image finer than the fan decimated to
-it first, ``sonar_levels``), both fans sampled straight at the working level from the polar
-images smoothed for it, with frame 2's resampled so that the forward
-motion (from a coarse pass) is taken out and cannot read as rotation; optionally rotation and
-translation refined jointly by a rigid ECC fit of the fans so that sideways motion does not
-read as rotation.
+it first, ``sonar_levels``), frame 2's resampled so that the forward motion (from a coarse
+pass) is taken out and cannot read as rotation; the fans sampled straight at the working
+level from the polar images smoothed for it; optionally rotation and translation refined
+jointly by a rigid ECC fit of the fans so that sideways motion does not read as rotation.
 """
 
 from __future__ import annotations
