@@ -193,6 +193,8 @@ def _moved_rays(geometry: SonarGeometry, levels: int, ground: bool, forward_m: f
     cross = cv2.addWeighted(y, fs, xs, -lft, 0.0)
     dot = cv2.subtract(rs2, cv2.addWeighted(xs, fs, y, lft, 0.0))
     z = cv2.divide(cross, dot)
+    far = ~((dot > 0.0) & (np.abs(z) <= 0.1))
+    np.clip(z, -0.1, 0.1, out=z)  # the far cells' series is replaced below
     z2 = cv2.multiply(z, z)
     poly = np.float32(1.0 / 9.0) * z2
     for c in (-1.0 / 7.0, 1.0 / 5.0, -1.0 / 3.0):
@@ -200,7 +202,6 @@ def _moved_rays(geometry: SonarGeometry, levels: int, ground: bool, forward_m: f
         poly *= z2
     poly += np.float32(1.0)
     poly *= z
-    far = ~((dot > 0.0) & (np.abs(z) <= 0.1))
     if far.any():
         poly[far] = np.arctan2(cross[far], dot[far])
     rng = cv2.sqrt(cv2.add(cv2.addWeighted(x, -2.0 * f, y, -2.0 * lft, 0.0),
