@@ -248,25 +248,26 @@ def rotated_fan(polar: np.ndarray, geometry: SonarGeometry, width_px: int, dthet
 
 def fan_prefilter(polar: np.ndarray, geometry: SonarGeometry, width_px: int, ground: bool,
                   levels: int, polar_levels: int = 0) -> np.ndarray:
-    """A polar image after ``polar_levels`` pyrDown steps, smoothed for a fan sampled at the
-    working level ``levels`` straight from it: a Gaussian of the std of ``levels`` pyrDown
-    steps on the full fan (sqrt((4^l - 1) / 3) fan px, in range bins) less the pyrDown steps
-    the image had (variances subtract), along range and (the same number of cells) across
-    beams; unchanged when nothing is left (the default sonar's bins are coarser than the fan's
-    pixels).
+    """A polar image after ``polar_levels`` pyrDown steps, smoothed along range for a fan
+    sampled at the working level ``levels`` straight from it: a Gaussian of the std of
+    ``levels`` pyrDown steps on the full fan (sqrt((4^l - 1) / 3) fan px, in range bins)
+    less the pyrDown steps the image had (variances subtract); unchanged when nothing is left
+    (the default sonar's bins are coarser than the fan's pixels after one level).
 
-    Across beams this smooths more than the full fan's pyrDown did at far range (where the
-    fan oversamples the beams): on rendered driving pairs the translation error fell (mean
-    absolute 2.4 -> 2.0 mm forward and 3.9 -> 2.7 mm sideways at 256 x 512, 4.7 -> 2.5 and
-    3.6 -> 2.1 mm at 768 x 1666; range only: 2.2 / 3.8 and 3.4 / 3.9 mm), see
-    benchmarks/registration, "Speed"."""
+    Along range only: smoothing across beams as well (the same number of cells) lowered the
+    per-pair translation noise (1 m RPE -15 to -25 % on 33-cm steps of weld-line recordings)
+    but moved a sideways bias that the error build-up collects (+6 to +12 %, 0.48 -> 0.54 %
+    on one), see benchmarks/registration, "Speed"."""
     _, _, res = cartesian_maps(geometry, width_px, ground)
     var = ((4.0**levels - 1.0) / 3.0 * (res / geometry.range_resolution_m) ** 2
            - (4.0**polar_levels - 1.0) / 3.0)
     if var <= 1e-6:
         return polar
     k = _gaussian_kernel(float(np.sqrt(var)) / 2**polar_levels)
-    return cv2.sepFilter2D(polar, -1, k, k, borderType=cv2.BORDER_REPLICATE)
+    return cv2.sepFilter2D(polar, -1, _ONE, k, borderType=cv2.BORDER_REPLICATE)
+
+
+_ONE = np.ones((1, 1), np.float32)
 
 
 @lru_cache(maxsize=8)

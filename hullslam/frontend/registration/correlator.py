@@ -117,13 +117,12 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         rot_window, fan_window = _masked_windows(np.packbits(valid).tobytes(), centred,
                                                  params, width_px)
     rp2 = to_robot_polar(b_dec, grid)
-    start = rot_start = None
+    start = None
     if params.forward_warp:
         # Coarse rotation, then coarse translation on the fans: the forward motion, which
         # frame 2's polar image is resampled without (see DefaultPreset.forward_warp).
         scale_p, scale_c = 2**pp.pyramid_levels, 2**pcart.pyramid_levels
-        tx_c = _coarse_shift(rp1, rp2, rot_window, pp)[0]
-        dtheta_c = tx_c * scale_p * grid.spacing_rad
+        dtheta_c = _coarse_shift(rp1, rp2, rot_window, pp)[0] * scale_p * grid.spacing_rad
         # Frame 2's coarse fan: straight at the coarse pass's level from the polar stage's
         # image when that is finer (the default sonar); otherwise at the fans' level from
         # frame 2 smoothed for them (native size: from its 2.4 cm bins the coarse pass lost
@@ -150,10 +149,10 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # it pulls a turn's column shift towards zero (-10 mdeg at 1.4 deg and 6 cm).
         rot_window = cv2.multiply(rot_window,
                                   taper_window(inside, _taper_px(inside.shape, pp), False))
-        # Frame 2 with the forward motion out is frame 1 turned: the coarse column shift
-        # (and no row shift) starts the final pass, no second coarse pass.
-        rot_start = (tx_c, 0.0)
-    rot = _correlate_default(rp1, rp2, rot_window, pp, rot_start)
+        # The final pass makes its own coarse pass on the forward-removed image: starting
+        # it from the coarse column shift above (taken with the forward motion in) cost
+        # 0.03 deg of heading and 2 % of yaw RPE on 33-cm steps (weld-line recordings).
+    rot = _correlate_default(rp1, rp2, rot_window, pp)
     dtheta = rot.tx_px * grid.spacing_rad
     fan2 = rotated_fan(b_fan, geometry, width_px, dtheta, ground, pcart.pyramid_levels, k)
     # The coarse translation (if made) starts the final pass: the rotation changed it by
