@@ -252,7 +252,7 @@ def fan_prefilter(polar: np.ndarray, geometry: SonarGeometry, width_px: int, gro
     sampled at the working level ``levels`` straight from it: a Gaussian of the std of
     ``levels`` pyrDown steps on the full fan (sqrt((4^l - 1) / 3) fan px, in range bins)
     less the pyrDown steps the image had (variances subtract); unchanged when nothing is left
-    (the default sonar's bins are coarser than the fan's pixels after one level).
+    (an image decimated as often as the fan, with bins coarser than its pixels).
 
     Along range only: smoothing across beams as well (the same number of cells) lowered the
     per-pair translation noise (1 m RPE -15 to -25 % on 33-cm steps of weld-line recordings)
