@@ -191,9 +191,8 @@ def test_a_streamed_scenario_runs_as_the_written_one_without_writing_frames(scen
     for row_w, row_s, same in zip(*rows, same_mask, strict=True):
         if same:
             assert row_w[:6] + row_w[7:] == row_s[:6] + row_s[7:]
-    # ... and iSAM2's relinearisation points: measured 0.37 mm of a 2.6 cm ATE on this
-    # mission (with the earlier cell speckle 0.3 % of a larger ATE).
-    assert b["ate_rmse_m"]["value"] == pytest.approx(a["ate_rmse_m"]["value"], abs=1e-3)
+    # ... and iSAM2's relinearisation points: measured 0.3 % of the ATE on this mission.
+    assert b["ate_rmse_m"]["value"] == pytest.approx(a["ate_rmse_m"]["value"], rel=0.01)
     assert "streamed" in json.loads((streamed / "run.json").read_text())["recording"]
 
 

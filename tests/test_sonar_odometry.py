@@ -244,12 +244,10 @@ def test_waterline_mask_keeps_the_heading(tmp_path):
                                          @ se3.from_quat(result.trajectory.position,
                                                          result.trajectory.quat)[-1])))
 
-    # Measured over these 59 pairs: 1.19 deg unmasked (the surface drags the heading by about
-    # 0.02 deg per pair), 0.05 deg masked (5 % of the bins). (With the earlier speckle, one
-    # value per hull cell that did not move for sub-cell motion, the surface won more often:
-    # 9.6 and 0.4 deg.)
-    assert heading_error_deg(plain) > 0.6
-    assert heading_error_deg(masked) < 0.2
+    # Measured over these 59 pairs: 9.6 deg unmasked (the surface drags the heading by about
+    # 0.17 deg per pair, 44 deg over 10 m), 0.4 deg masked (5 % of the bins).
+    assert heading_error_deg(plain) > 4.0
+    assert heading_error_deg(masked) < 1.0
 
 
 def test_pairs_that_see_mostly_water_are_rejected(tmp_path):

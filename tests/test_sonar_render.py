@@ -256,6 +256,9 @@ def test_image_contract_and_native_size():
     assert fr.image.max() > 0
 
 
+RESOLUTION_CELL = {"speckle_model": "resolution_cell"}
+
+
 def speckle(ren, s, g, seed=0):
     """The renderer's speckle alone at a robot pose heading +s (no image formation)."""
     return ren._speckle(s, g, 1.0, 0.0, np.random.default_rng(seed))
@@ -273,18 +276,24 @@ def range_lag(a, b, rows=slice(150, 400), cols=slice(100, 156)):
 
 def test_hull_fixed_speckle_translates_by_sub_bin_motion():
     # 0.3 range bin straight ahead on the flat bottom: the hull-fixed speckle of the centre
-    # beams moves 0.3 rows nearer. (One Gamma value per hull cell of one bin, looked up at
-    # the bin centre, keeps 70 % of the bins and moves 30 % by a whole bin: lag 0.23.)
-    ren = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 1.0})
-    dr = ren.sonar.geometry().range_resolution_m
-    a = speckle(ren, 60.0, 30.0)
-    lags = [range_lag(a, speckle(ren, 60.0 + f * dr, 30.0)) for f in (0.3, 0.7, 1.0, 1.3)]
-    assert lags == pytest.approx([0.3, 0.7, 1.0, 1.3], abs=0.04)
+    # beams moves 0.3 rows nearer. The "cells" model (one Gamma value per hull cell of one
+    # bin, looked up at the bin centre) keeps 70 % of the bins and moves 30 % by a whole bin:
+    # lag 0.23 at 0.3 bin, the lock that biases the sonar odometry's scale.
+    lags = {}
+    for model in ("resolution_cell", "cells"):
+        ren = make(sonar={"speckle_model": model, "speckle_looks": 1.0,
+                          "speckle_persistence": 1.0})
+        dr = ren.sonar.geometry().range_resolution_m
+        a = speckle(ren, 60.0, 30.0)
+        lags[model] = [range_lag(a, speckle(ren, 60.0 + f * dr, 30.0))
+                       for f in (0.3, 0.7, 1.0, 1.3)]
+    assert lags["resolution_cell"] == pytest.approx([0.3, 0.7, 1.0, 1.3], abs=0.04)
+    assert abs(lags["cells"][0] - 0.3) > 0.05
 
 
 def test_speckle_is_gamma_of_looks_with_unit_mean_at_every_range():
     for looks, keep in ((1.0, 0.7), (1.0, 1.0), (4.0, 0.5), (2.0, 0.0)):
-        ren = make(sonar={"speckle_looks": looks, "speckle_persistence": keep})
+        ren = make(sonar={**RESOLUTION_CELL, "speckle_looks": looks, "speckle_persistence": keep})
         x = np.stack([speckle(ren, 60.0 + 0.37 * k, 30.0, seed=k) for k in range(6)])
         x = x[:, 20:, 10:-10]  # rows beyond where the beams meet the hull
         assert x.mean() == pytest.approx(1.0, abs=0.03)
@@ -300,20 +309,21 @@ def test_neighbouring_beams_are_correlated_like_the_beam_overlap():
     sig = np.sqrt(2.0) * 1.0 / 2.3548
     d = 130.0 / 255
     expect = np.exp(-(d * d) / (2 * sig * sig))
-    ren = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 0.0})
+    ren = make(sonar={**RESOLUTION_CELL, "speckle_looks": 1.0, "speckle_persistence": 0.0})
     x = speckle(ren, 60.0, 30.0)[50:, 20:-20]
     assert np.corrcoef(x[:, :-1].ravel(), x[:, 1:].ravel())[0, 1] == pytest.approx(expect,
                                                                                   abs=0.03)
     assert np.corrcoef(x[:, :-3].ravel(), x[:, 3:].ravel())[0, 1] < 0.1
-    fixed = make(sonar={"speckle_looks": 1.0, "speckle_persistence": 1.0})
+    fixed = make(sonar={**RESOLUTION_CELL, "speckle_looks": 1.0, "speckle_persistence": 1.0})
     y = speckle(fixed, 60.0, 30.0)[250:, 20:-20]  # far range: beams wider than the field
     assert np.corrcoef(y[:, :-1].ravel(), y[:, 1:].ravel())[0, 1] == pytest.approx(expect,
                                                                                   abs=0.1)
 
 
 def test_speckle_is_seeded():
-    a, b = make(sonar={"speckle_looks": 1.0}), make(sonar={"speckle_looks": 1.0})
-    other = make(sonar={"speckle_looks": 1.0}, seed=7)
+    a = make(sonar={**RESOLUTION_CELL, "speckle_looks": 1.0})
+    b = make(sonar={**RESOLUTION_CELL, "speckle_looks": 1.0})
+    other = make(sonar={**RESOLUTION_CELL, "speckle_looks": 1.0}, seed=7)
     np.testing.assert_array_equal(speckle(a, 60.0, 30.0, 3), speckle(b, 60.0, 30.0, 3))
     assert not np.array_equal(speckle(a, 60.0, 30.0, 3), speckle(a, 60.0, 30.0, 4))
     assert not np.array_equal(speckle(a, 60.0, 30.0, 3), speckle(other, 60.0, 30.0, 3))

@@ -100,13 +100,19 @@ class Scene:
     geometry: SonarGeometry
 
 
+# The study's speckle: the physical model (the simulator's default is still "cells", see
+# SonarConfig.speckle_model); the earlier tables in RESULTS.md were made with "cells".
+SPECKLE_MODEL = "resolution_cell"
+
+
 def make_scene(name: str, sonar: dict | None = None, world_fouling: dict | None = None
                ) -> Scene:
-    """The scenario's mission and renderer, with sonar-config and fouling fields changed."""
+    """The scenario's mission and renderer, with sonar-config and fouling fields changed; the
+    speckle is ``SPECKLE_MODEL``'s unless ``sonar`` says otherwise."""
     path = ROOT / (name if name.endswith(".yaml") else f"configs/scenarios/{name}.yaml")
     cfg = load_config(ScenarioConfig, path)
-    if sonar:
-        cfg = cfg.model_copy(update={"sonar": cfg.sonar.model_copy(update=sonar)})
+    sonar = {"speckle_model": SPECKLE_MODEL, **(sonar or {})}
+    cfg = cfg.model_copy(update={"sonar": cfg.sonar.model_copy(update=sonar)})
     if world_fouling:
         fouling = cfg.world.fouling.model_copy(update=world_fouling)
         cfg = cfg.model_copy(update={"world": cfg.world.model_copy(update={"fouling": fouling})})

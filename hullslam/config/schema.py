@@ -190,6 +190,14 @@ class SonarConfig(SonarGeometryConfig):
     # Share of the speckle fixed to the hull (the same scatterers seen again from nearly the
     # same place); the rest is drawn anew every frame. Frame-to-frame correlation of speckle.
     speckle_persistence: float = Field(0.7, ge=0, le=1)
+    # How the hull-fixed speckle is made. "resolution_cell": a continuous complex scatterer
+    # field on the hull summed over each bin's resolution cell (range bin x azimuth beam
+    # pattern): it moves with the hull for sub-bin motion and neighbouring beams overlap.
+    # "cells": one Gamma value per hull cell of one range bin at the bin centre, white across
+    # beams; it does not move for sub-cell motion and locks the sonar odometry at multiples of
+    # the cell (+2 % scale error, experiments/sonar_scale). "cells" stays the default until the
+    # object detector and the sonar covariance are re-fitted on "resolution_cell" (issue 17).
+    speckle_model: Literal["cells", "resolution_cell"] = "cells"
     insonification_contrast: float = Field(0.3, ge=0, le=1)
     beam_stripe_contrast: float = Field(0.12, ge=0, le=1)
     noise_floor: float = Field(0.02, ge=0, le=1)  # additive noise level, relative to the gain

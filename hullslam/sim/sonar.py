@@ -27,9 +27,11 @@ beam, the elevation interval they cover from their range on; samples farther awa
 are shadowed. Then: azimuth blur (beam_width_deg), waterline reflections and reverberation,
 inhomogeneous insonification and beam stripes (fixed per renderer), additive noise floor and
 multiplicative gamma speckle (shape speckle_looks, mean 1), gain, clip and quantisation. The
-speckle's hull-fixed part is a continuous complex scatterer field on the hull summed over each
-bin's resolution cell (the bin in range, the azimuth beam pattern), so it moves with the hull
-for sub-bin motion and neighbouring beams overlap (``SonarRenderer._build_speckle``).
+speckle's hull-fixed part (``sonar.speckle_model``) is either one value per hull cell of one
+range bin ("cells", the default for now) or a continuous complex scatterer field on the hull
+summed over each bin's resolution cell ("resolution_cell": the bin in range, the azimuth beam
+pattern), which moves with the hull for sub-bin motion and makes neighbouring beams overlap
+(``SonarRenderer._build_speckle``).
 """
 
 from __future__ import annotations
@@ -77,6 +79,16 @@ class SonarRender:
 
     image: np.ndarray
     visible_ids: tuple[str, ...]
+
+
+def _hash_nodes(i: np.ndarray, j: np.ndarray, key: np.uint32) -> np.ndarray:
+    """A 32-bit multiply-xorshift hash of hull lattice nodes (i, j) (uint32 arrays); its top
+    bits index a table of variates."""
+    h = (i * np.uint32(0x9E3779B1)) ^ (j * np.uint32(0x85EBCA77)) ^ key
+    h ^= h >> np.uint32(15)
+    h *= np.uint32(0x2C1B3C6D)
+    h ^= h >> np.uint32(12)
+    return h
 
 
 def _field_ksize() -> int:
@@ -165,6 +177,50 @@ class SonarRenderer:
 
     # --- pose-independent precomputation ---------------------------------------------------
     def _build_speckle(self, geo) -> None:
+        """The hull-fixed speckle of ``sonar.speckle_model``: "cells" (below) or
+        "resolution_cell" (:meth:`_build_resolution_cell_speckle`)."""
+        if self.sonar.speckle_model == "resolution_cell":
+            self._build_resolution_cell_speckle()
+            return
+        # "cells": Gamma(persistence * looks) variates, one per hull cell of one range bin,
+        # looked up by a hash of the cell (no spatial period) at each bin centre. Gamma(a) +
+        # Gamma(b) = Gamma(a + b), so with the per-frame Gamma((1 - persistence) * looks) the
+        # speckle stays exactly Gamma(looks) distributed, with frame-to-frame correlation
+        # ``persistence`` wherever a bin sees the same hull cell again.
+        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
+        self._speckle_table = None
+        if keep > 0:
+            self._speckle_table = self.rng.standard_gamma(keep * looks,
+                                                          size=1 << SPECKLE_TABLE_BITS,
+                                                          dtype=np.float32)
+            self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
+        p_s, _, _ = self._plate(np.maximum(geo.ranges_m, 1e-3), geo.bearings_rad)
+        ub, vb = self._body_uv(p_s)
+        self._bin_u, self._bin_v = ub.astype(np.float32), vb.astype(np.float32)
+
+    def _cell_speckle(self, s_m: float, g_m: float, cy: float, sy: float,
+                      rng: np.random.Generator) -> np.ndarray:
+        """The "cells" model's speckle (n_range_bins, n_beams), Gamma(looks) / looks."""
+        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
+        shape = self._bin_u.shape
+        if keep >= 1.0:
+            fresh = np.float32(0.0)
+        elif keep == 0.0 and looks == 1.0:  # shape 1 is exponential, which numpy draws faster
+            fresh = rng.standard_exponential(size=shape, dtype=np.float32)
+        else:
+            fresh = rng.standard_gamma((1.0 - keep) * looks, size=shape, dtype=np.float32)
+        if self._speckle_table is None:
+            return fresh * np.float32(1.0 / looks)
+        s = s_m + cy * self._bin_u - sy * self._bin_v
+        g = g_m + sy * self._bin_u + cy * self._bin_v
+        inv_cell = np.float32(1.0 / self.dr)
+        i = np.floor(s * inv_cell).astype(np.int32).view(np.uint32)
+        j = np.floor(g * inv_cell).astype(np.int32).view(np.uint32)
+        h = _hash_nodes(i, j, self._speckle_key)
+        fixed = self._speckle_table[h >> np.uint32(32 - SPECKLE_TABLE_BITS)]
+        return (fixed + fresh) * np.float32(1.0 / looks)
+
+    def _build_resolution_cell_speckle(self) -> None:
         """The speckle's resolution cell, its hull-fixed scatterer field and its look-up tables.
 
         Each bin's echo is the coherent sum of the hull's scatterers over its resolution cell:
@@ -266,6 +322,8 @@ class SonarRenderer:
     def _speckle(self, s_m: float, g_m: float, cy: float, sy: float,
                  rng: np.random.Generator) -> np.ndarray:
         """Speckle (n_range_bins, n_beams), Gamma(looks) / looks, mean 1."""
+        if self.sonar.speckle_model == "cells":
+            return self._cell_speckle(s_m, g_m, cy, sy, rng)
         out = np.zeros((self.nr, self.nb), np.float32)
         if self._fresh_table is not None:
             half = self._fresh_kernel.shape[1] // 2
@@ -324,10 +382,7 @@ class SonarRenderer:
         n = np.arange(SPECKLE_BLOCK, dtype=np.int64)
         ii = (base_i + n).astype(np.uint32)[:, None]
         jj = (base_j + n).astype(np.uint32)[None, :]
-        h = (ii * np.uint32(0x9E3779B1)) ^ (jj * np.uint32(0x85EBCA77)) ^ self._speckle_key
-        h ^= h >> np.uint32(15)
-        h *= np.uint32(0x2C1B3C6D)
-        h ^= h >> np.uint32(12)
+        h = _hash_nodes(ii, jj, self._speckle_key)
         return np.take(self._speckle_field, h >> np.uint32(32 - SPECKLE_TABLE_BITS), axis=1)
 
     def _plate(self, r: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, ...]:
