@@ -206,7 +206,10 @@ def test_standstill_needs_every_sensor_to_agree(resting, tmp_path):
     small, cov = np.array([0.001, -0.0005]), np.eye(2) * 0.002**2
     assert is_standstill(resting, cfg, t1, t2, small, cov)
     assert not is_standstill(resting, cfg, t1, t2, np.array([0.02, 0.0]), cov)  # sonar moved
-    turning = cfg.model_copy(update={"standstill_yaw_rate_deg_s": 0.01})  # gyro noise exceeds
+    # A yaw-rate threshold at half the gyro noise's mean rate over the window: turning.
+    inside = (resting.imu.t >= t1) & (resting.imu.t <= t2)
+    rate = abs(np.mean(resting.imu.gyro[inside, 2]))
+    turning = cfg.model_copy(update={"standstill_yaw_rate_deg_s": 0.5 * np.rad2deg(rate)})
     assert not is_standstill(resting, turning, t1, t2, small, cov)
     # Wheels that turn while the robot stays (full slip) are not a standstill.
     slipping = write_resting_recording(tmp_path / "slip", 0.1)

@@ -26,7 +26,12 @@ nothing; openings have reflectivity 0. Shadows: protruding samples (relief > 2 c
 beam, the elevation interval they cover from their range on; samples farther away inside it
 are shadowed. Then: azimuth blur (beam_width_deg), waterline reflections and reverberation,
 inhomogeneous insonification and beam stripes (fixed per renderer), additive noise floor and
-multiplicative gamma speckle (shape speckle_looks, mean 1), gain, clip and quantisation.
+multiplicative gamma speckle (shape speckle_looks, mean 1), gain, clip and quantisation. The
+speckle's hull-fixed part (``sonar.speckle_model``) is either one value per hull cell of one
+range bin ("cells", the default for now) or a continuous complex scatterer field on the hull
+summed over each bin's resolution cell ("resolution_cell": the bin in range, the azimuth beam
+pattern), which moves with the hull for sub-bin motion and makes neighbouring beams overlap
+(``SonarRenderer._build_speckle``).
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import special
+from scipy.ndimage import uniform_filter1d
 from scipy.signal import lfilter
 
 from hullslam import HullSlamError
@@ -52,7 +59,12 @@ RANGE_MARGIN_M = 0.5  # extra grid ranges beyond range_max_m (curved hull)
 COARSE = (8, 2)  # grid stride (range, bearing) on which the smooth fouling is evaluated
 HULL_LUT_M = 0.001  # girth step of the section look-up table (nearest entry)
 WAVE_AMPLITUDE_M = 0.25
-SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed speckle variates, indexed by a hash of the cell
+SPECKLE_TABLE_BITS = 20  # 2^20 hull-fixed scatterer variates, indexed by a hash of the node
+SPECKLE_BLOCK = 64  # the scatterer lattice is hashed and kept in blocks of 64 x 64 nodes
+SPECKLE_SUB_RANGE = 1  # samples of the scatterer field per range bin (the bin averages them)
+SPECKLE_FIELD_SIGMA = 1.0  # Gaussian smoothing of the scatterer lattice, nodes
+SPECKLE_CALIBRATION_FRAMES = 12  # fields that measure the normalisation of the hull-fixed part
+EXP_TABLE_MAX = 40.0  # exponential variates beyond this (probability 4e-18) are clipped
 REVERB_LENGTH_M = 0.8  # decay length of the wave reverberation tail
 
 
@@ -67,6 +79,40 @@ class SonarRender:
 
     image: np.ndarray
     visible_ids: tuple[str, ...]
+
+
+def _hash_nodes(i: np.ndarray, j: np.ndarray, key: np.uint32) -> np.ndarray:
+    """A 32-bit multiply-xorshift hash of hull lattice nodes (i, j) (uint32 arrays); its top
+    bits index a table of variates."""
+    h = (i * np.uint32(0x9E3779B1)) ^ (j * np.uint32(0x85EBCA77)) ^ key
+    h ^= h >> np.uint32(15)
+    h *= np.uint32(0x2C1B3C6D)
+    h ^= h >> np.uint32(12)
+    return h
+
+
+def _field_ksize() -> int:
+    return 2 * int(np.ceil(3.0 * SPECKLE_FIELD_SIGMA)) + 1
+
+
+EXP_TABLE_SIZE = 16384  # steps of the exponential-to-Gamma table over [0, EXP_TABLE_MAX]
+
+
+def _exp_to_gamma_table(shape: float) -> np.ndarray:
+    """Gamma(shape) quantiles of a unit exponential variate x at x = k EXP_TABLE_MAX / size,
+    k = 0..size (and once more the last, so that linear interpolation needs no test)."""
+    x = np.linspace(0.0, EXP_TABLE_MAX, EXP_TABLE_SIZE + 1)
+    y = special.gammainccinv(shape, np.exp(-x))
+    return np.append(y, y[-1]).astype(np.float32)
+
+
+def _gamma_of_exp(x: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Gamma variates of unit exponential variates x: linear interpolation in the table."""
+    t = np.minimum(x, np.float32(EXP_TABLE_MAX)) * np.float32(EXP_TABLE_SIZE / EXP_TABLE_MAX)
+    k = t.astype(np.int32)
+    t -= k
+    lo = np.take(table, k)
+    return lo + t * (np.take(table, k + 1) - lo)
 
 
 def _beam(el: np.ndarray, width_rad: float) -> np.ndarray:
@@ -131,13 +177,16 @@ class SonarRenderer:
 
     # --- pose-independent precomputation ---------------------------------------------------
     def _build_speckle(self, geo) -> None:
-        """The hull-fixed part of the speckle: Gamma(persistence * looks) variates, one per
-        hull cell of one range bin, looked up by a hash of the cell (no spatial period).
-
-        Gamma(a) + Gamma(b) = Gamma(a + b), so with the per-frame Gamma((1 - persistence) *
-        looks) the speckle stays exactly Gamma(looks) distributed, with frame-to-frame
-        correlation ``persistence`` wherever a bin sees the same hull cell again.
-        """
+        """The hull-fixed speckle of ``sonar.speckle_model``: "cells" (below) or
+        "resolution_cell" (:meth:`_build_resolution_cell_speckle`)."""
+        if self.sonar.speckle_model == "resolution_cell":
+            self._build_resolution_cell_speckle()
+            return
+        # "cells": Gamma(persistence * looks) variates, one per hull cell of one range bin,
+        # looked up by a hash of the cell (no spatial period) at each bin centre. Gamma(a) +
+        # Gamma(b) = Gamma(a + b), so with the per-frame Gamma((1 - persistence) * looks) the
+        # speckle stays exactly Gamma(looks) distributed, with frame-to-frame correlation
+        # ``persistence`` wherever a bin sees the same hull cell again.
         looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
         self._speckle_table = None
         if keep > 0:
@@ -145,14 +194,13 @@ class SonarRenderer:
                                                           size=1 << SPECKLE_TABLE_BITS,
                                                           dtype=np.float32)
             self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
-        # Plate position (body frame) of every bin centre, where its speckle cell lies.
         p_s, _, _ = self._plate(np.maximum(geo.ranges_m, 1e-3), geo.bearings_rad)
         ub, vb = self._body_uv(p_s)
         self._bin_u, self._bin_v = ub.astype(np.float32), vb.astype(np.float32)
 
-    def _speckle(self, s_m: float, g_m: float, cy: float, sy: float,
-                 rng: np.random.Generator) -> np.ndarray:
-        """Speckle (n_range_bins, n_beams), Gamma(looks) / looks, mean 1."""
+    def _cell_speckle(self, s_m: float, g_m: float, cy: float, sy: float,
+                      rng: np.random.Generator) -> np.ndarray:
+        """The "cells" model's speckle (n_range_bins, n_beams), Gamma(looks) / looks."""
         looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
         shape = self._bin_u.shape
         if keep >= 1.0:
@@ -168,13 +216,174 @@ class SonarRenderer:
         inv_cell = np.float32(1.0 / self.dr)
         i = np.floor(s * inv_cell).astype(np.int32).view(np.uint32)
         j = np.floor(g * inv_cell).astype(np.int32).view(np.uint32)
-        # A 32-bit multiply-xorshift hash of the cell; its top bits index the table.
-        h = (i * np.uint32(0x9E3779B1)) ^ (j * np.uint32(0x85EBCA77)) ^ self._speckle_key
-        h ^= h >> np.uint32(15)
-        h *= np.uint32(0x2C1B3C6D)
-        h ^= h >> np.uint32(12)
+        h = _hash_nodes(i, j, self._speckle_key)
         fixed = self._speckle_table[h >> np.uint32(32 - SPECKLE_TABLE_BITS)]
         return (fixed + fresh) * np.float32(1.0 / looks)
+
+    def _build_resolution_cell_speckle(self) -> None:
+        """The speckle's resolution cell, its hull-fixed scatterer field and its look-up tables.
+
+        Each bin's echo is the coherent sum of the hull's scatterers over its resolution cell:
+        the bin in range (``SPECKLE_SUB_RANGE`` samples, a box; one suffices while the field
+        is correlated over about two bins) times the azimuth beam pattern
+        (Gaussian amplitude whose intensity has the -3 dB full width ``beam_width_deg``), so
+        neighbouring beams are as correlated as their overlap makes them. The hull-fixed part
+        is a complex Gaussian field on the hull: a lattice of complex normal variates every
+        range bin (looked up by a hash of the lattice node: no spatial period), smoothed by a
+        Gaussian of one node and interpolated bilinearly, so it moves with the hull
+        continuously. It is sampled at sub-beam bearings (per band of rows, at most one node
+        apart at the band's far edge), summed over the resolution cell, and its intensity (an
+        exponential variate) is mapped to Gamma(persistence * looks) by its quantiles. The
+        per-frame part, Gamma((1 - persistence) * looks), is white in range and filtered by the
+        same beam pattern across beams. Gamma(a) + Gamma(b) = Gamma(a + b): the speckle is
+        Gamma(looks) / looks at every bin, with frame-to-frame correlation ``persistence``
+        wherever a bin sees the same hull again.
+        """
+        looks, keep = self.sonar.speckle_looks, self.sonar.speckle_persistence
+        sigma = np.sqrt(2.0) * np.deg2rad(self.sonar.beam_width_deg) / 2.3548  # amplitude, rad
+        half = max(1, int(np.ceil(3.0 * sigma / self.dth)))  # beams each side of a beam
+        k = np.exp(-0.5 * (np.arange(-half, half + 1) * self.dth / sigma) ** 2)
+        self._fresh_kernel = (k / np.sqrt(np.sum(k * k))).astype(np.float32)[None, :]
+        self._fresh_table = _exp_to_gamma_table((1.0 - keep) * looks) if keep < 1.0 else None
+        self._fixed_table = None
+        if keep <= 0:
+            return
+        self._fixed_table = _exp_to_gamma_table(keep * looks)
+        # Real and imaginary parts of the scatterers, E |c|^2 = 1.
+        self._speckle_field = self.rng.standard_normal((2, 1 << SPECKLE_TABLE_BITS),
+                                                       dtype=np.float32) * np.float32(0.5**0.5)
+        self._speckle_key = np.uint32(self.rng.integers(0, 2**32 - 1))
+        self._blocks: dict[tuple[int, int], np.ndarray] = {}  # the last frame's lattice blocks
+        # Beam pattern (amplitude): the sum over a beam's sub-beam bearings (a box of one beam
+        # spacing), then a Gaussian across beams, narrower by the box's variance; beams
+        # farther apart than that (a sparse fan) keep the box alone.
+        var_k = sigma**2 - self.dth**2 / 12.0
+        m = np.arange(-half, half + 1)
+        kb = (np.exp(-0.5 * (m * self.dth) ** 2 / var_k) if var_k > 0 else (m == 0) * 1.0)
+        self._beam_kernel = kb.astype(np.float32)[None, :]
+        # Sub-beam bearings per beam: at most one node (one range bin) apart at each bin's far
+        # edge, odd (one on every beam's axis); rows with the same count form a band.
+        r_far = self.r0 + (np.arange(self.nr) + 1.0) * self.dr
+        n_sub = np.maximum(np.ceil(r_far * self.dth / self.dr).astype(int), 1)
+        n_sub += 1 - n_sub % 2
+        cuts = [0, *(np.flatnonzero(np.diff(n_sub)) + 1), self.nr]
+        self._bands: list[tuple[int, int, np.ndarray]] = []  # rows k0:k1, sample offsets
+        self._fixed_var = np.empty((self.nr, self.nb), np.float32)
+        outline: list[np.ndarray] = []
+        for k0, k1 in zip(cuts[:-1], cuts[1:], strict=True):
+            n = int(n_sub[k0])
+            sub = (np.arange((k1 - k0) * SPECKLE_SUB_RANGE) + 0.5) / SPECKLE_SUB_RANGE - 0.5
+            r = self.r0 + (k0 + sub) * self.dr
+            off = (np.arange((self.nb + 2 * half) * n) - half * n - (n - 1) / 2) / n  # beams
+            p_s, _, _ = self._plate(np.maximum(r, 1e-3), self.theta0 - off * self.dth)
+            u, v = self._body_uv(p_s)
+            # (g, s) lattice offsets of every sample from the robot, in nodes (cv2.transform).
+            self._bands.append((k0, k1, np.dstack([u, v]).astype(np.float32) / self.dr))
+            self._fixed_var[k0:k1] = self._cell_variance(u, v, n, kb) / (
+                SPECKLE_SUB_RANGE * n) ** 2  # of the mean over the samples, not their sum
+            outline += [np.stack([u[[0, -1]].ravel(), v[[0, -1]].ravel()]),
+                        np.stack([u[:, [0, -1]].ravel(), v[:, [0, -1]].ravel()])]
+        self._sp_outline = tuple(np.concatenate(outline, axis=1))
+        # The bilinear interpolation between nodes lowers the variance by a share that the
+        # model above leaves out: measured per range row on SPECKLE_CALIBRATION_FRAMES fields
+        # far apart on the hull (independent nodes), averaged over the beams, smoothed in range.
+        cal = np.mean([self._fixed_intensity(1000.0 + 53.3 * k, 7.1 * k, 1.0, 0.0)
+                       for k in range(SPECKLE_CALIBRATION_FRAMES)], axis=0)
+        ratio = uniform_filter1d(cal[:, half:-half].mean(axis=1), 33, mode="nearest")
+        self._fixed_var *= ratio[:, None].astype(np.float32)
+
+    def _cell_variance(self, u: np.ndarray, v: np.ndarray, n_sub: int, kb: np.ndarray
+                       ) -> np.ndarray:
+        """Expected |sum|^2 over the resolution cells of a band of rows, sampled at plate
+        points (u, v) (SPECKLE_SUB_RANGE rows per bin, n_sub sub-beam bearings per beam, beam
+        kernel kb): the field's covariance is C0 exp(-d^2 / (4 a^2)) for Gaussian smoothing of
+        sigma = one node (C0 = the kernel's sum of squares), separable along range and across
+        it on the locally orthogonal polar grid."""
+        half, nr_sub = kb.size // 2, SPECKLE_SUB_RANGE
+        rows = u.shape[0] // nr_sub
+        k1 = cv2.getGaussianKernel(_field_ksize(), SPECKLE_FIELD_SIGMA).ravel()
+        c0 = float(np.sum(k1 * k1)) ** 2
+        rho2 = 4.0 * (SPECKLE_FIELD_SIGMA * self.dr) ** 2
+        mid = half * n_sub + (n_sub - 1) // 2 + n_sub * np.arange(self.nb)  # beam axes
+        ur = u[:, mid].reshape(rows, nr_sub, self.nb)
+        vr = v[:, mid].reshape(rows, nr_sub, self.nb)
+        d2 = (ur[:, :, None] - ur[:, None]) ** 2 + (vr[:, :, None] - vr[:, None]) ** 2
+        var_r = np.exp(-d2 / rho2).sum(axis=(1, 2))  # box of nr_sub samples, weights 1
+        centre = np.arange(rows) * nr_sub + (nr_sub - 1) // 2
+        step2 = ((u[centre][:, mid + 1] - u[centre][:, mid]) ** 2  # to the next sub-beam
+                 + (v[centre][:, mid + 1] - v[centre][:, mid]) ** 2)
+        wk = np.repeat(kb, n_sub)  # the weights of the sub-beam bearings of one beam's sum
+        var_t = np.zeros_like(step2)
+        for m in range(wk.size):  # lag m between sub-beam bearings, counted both ways
+            var_t += (1 + (m > 0)) * np.dot(wk[: wk.size - m], wk[m:]) * np.exp(
+                -(m * m) * step2 / rho2)
+        return c0 * var_r * var_t
+
+    def _speckle(self, s_m: float, g_m: float, cy: float, sy: float,
+                 rng: np.random.Generator) -> np.ndarray:
+        """Speckle (n_range_bins, n_beams), Gamma(looks) / looks, mean 1."""
+        if self.sonar.speckle_model == "cells":
+            return self._cell_speckle(s_m, g_m, cy, sy, rng)
+        out = np.zeros((self.nr, self.nb), np.float32)
+        if self._fresh_table is not None:
+            half = self._fresh_kernel.shape[1] // 2
+            z = rng.standard_normal((2, self.nr, self.nb + 2 * half), dtype=np.float32)
+            re, im = (cv2.filter2D(p, -1, self._fresh_kernel)[:, half:half + self.nb] for p in z)
+            out += _gamma_of_exp(np.float32(0.5) * (re * re + im * im), self._fresh_table)
+        if self._fixed_table is not None:
+            out += _gamma_of_exp(self._fixed_intensity(s_m, g_m, cy, sy), self._fixed_table)
+        return out * np.float32(1.0 / self.sonar.speckle_looks)
+
+    def _fixed_intensity(self, s_m: float, g_m: float, cy: float, sy: float) -> np.ndarray:
+        """|hull-fixed field summed over each bin's resolution cell|^2 / its expectation."""
+        a = self.dr
+        half = self._beam_kernel.shape[1] // 2
+        ou, ov = self._sp_outline
+        pad = _field_ksize() // 2 + 3
+        s_out, g_out = s_m + cy * ou - sy * ov, g_m + sy * ou + cy * ov
+        i0 = int(np.floor(s_out.min() / a)) - pad
+        j0 = int(np.floor(g_out.min() / a)) - pad
+        i1 = int(np.floor(s_out.max() / a)) + pad
+        j1 = int(np.floor(g_out.max() / a)) + pad
+        i0, j0 = i0 - i0 % SPECKLE_BLOCK, j0 - j0 % SPECKLE_BLOCK
+        nbi, nbj = (i1 - i0) // SPECKLE_BLOCK + 1, (j1 - j0) // SPECKLE_BLOCK + 1
+        tile = np.empty((2, nbi * SPECKLE_BLOCK, nbj * SPECKLE_BLOCK), np.float32)
+        used = {}
+        for bi in range(nbi):
+            for bj in range(nbj):
+                key = (i0 // SPECKLE_BLOCK + bi, j0 // SPECKLE_BLOCK + bj)
+                block = self._blocks.get(key)
+                if block is None:
+                    block = self._lattice_block(*key)
+                used[key] = block
+                tile[:, bi * SPECKLE_BLOCK:(bi + 1) * SPECKLE_BLOCK,
+                     bj * SPECKLE_BLOCK:(bj + 1) * SPECKLE_BLOCK] = block
+        self._blocks = used  # the next frame mostly sees the same hull again
+        ksz = _field_ksize()
+        # Lattice coordinates (g, s) of every sample, relative to the tile's first node.
+        to_tile = np.array([[sy, cy, g_m / a - j0], [cy, -sy, s_m / a - i0]])
+        lattice = [cv2.GaussianBlur(part, (ksz, ksz), SPECKLE_FIELD_SIGMA) for part in tile]
+        beams = np.empty((2, self.nr, self.nb + 2 * half), np.float32)
+        for k0, k1, uv in self._bands:
+            maps = cv2.transform(uv, to_tile)
+            for part, out in zip(lattice, beams, strict=True):  # real, imaginary part
+                f = cv2.remap(part, maps, None, cv2.INTER_LINEAR)  # all inside the tile
+                # Mean over each bin's samples (an exact box average for integer factors).
+                out[k0:k1] = cv2.resize(f, (out.shape[1], k1 - k0),
+                                        interpolation=cv2.INTER_AREA)
+        amp = [cv2.filter2D(b, -1, self._beam_kernel)[:, half:half + self.nb] for b in beams]
+        return (amp[0] ** 2 + amp[1] ** 2) / self._fixed_var
+
+    def _lattice_block(self, bi: int, bj: int) -> np.ndarray:
+        """Scatterers (real, imaginary part) of the SPECKLE_BLOCK^2 lattice nodes from node
+        (bi, bj) * SPECKLE_BLOCK: a 32-bit multiply-xorshift hash of the node, whose top bits
+        index the table."""
+        base_i, base_j = bi * SPECKLE_BLOCK, bj * SPECKLE_BLOCK
+        n = np.arange(SPECKLE_BLOCK, dtype=np.int64)
+        ii = (base_i + n).astype(np.uint32)[:, None]
+        jj = (base_j + n).astype(np.uint32)[None, :]
+        h = _hash_nodes(ii, jj, self._speckle_key)
+        return np.take(self._speckle_field, h >> np.uint32(32 - SPECKLE_TABLE_BITS), axis=1)
 
     def _plate(self, r: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, ...]:
         """Where the rays (r, theta) meet the flat plate z_B = 0 (grids of r x theta).
