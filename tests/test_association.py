@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullslam.backend.base import Estimate
 from hullslam.config.objects import ObjectAssociationConfig
 from hullslam.frontend.objects import Detection
 from hullslam.frontend.objects.association import (
@@ -30,9 +29,11 @@ class View:
                      for s, a in zip(sigma_m, sigma_deg, strict=True)]
         self.asked: list[int] = []
 
-    def estimate(self) -> Estimate:
-        k = len(self.wTb)
-        return Estimate(np.arange(k), np.arange(k, dtype=float), self.wTb)
+    def pose(self, key: int) -> np.ndarray:
+        return self.wTb[key]
+
+    def landmark(self, landmark_id: str) -> None:
+        return None
 
     def marginal_covariance(self, key: int) -> np.ndarray:
         self.asked.append(key)

@@ -15,8 +15,8 @@ from hullslam.backend import (
 )
 from hullslam.config.base import load_config
 from hullslam.config.schema import ScenarioConfig
-from hullslam.constraints import Keyframe, Odometry, PosePrior
-from hullslam.geometry.se3 import from_quat, inverse
+from hullslam.constraints import Keyframe, LandmarkObservation, LoopClosure, Odometry, PosePrior
+from hullslam.geometry.se3 import from_quat, inverse, planar
 from hullslam.pipeline.config import BackendConfig
 from hullslam.sim.scenario import simulate_mission
 from hullslam.types import Metric
@@ -112,6 +112,66 @@ def test_marginals_are_symmetric_positive_definite_and_grow(name, truth):
         assert np.linalg.eigvalsh(cov).min() > 0
     # Chaining odometry without loop closures: the end is less certain than the start.
     assert np.trace(backend.marginal_covariance(last)) > np.trace(backend.marginal_covariance(0))
+
+
+def run_noisy(name, truth, landmark=None):
+    """Odometry off the truth by a seeded 1 cm / 0.5 deg per step (so the estimate is not the
+    truth), and, when given, bearing-range sightings of ``landmark`` (3,) at every keyframe."""
+    t, wTb = truth
+    rng = np.random.default_rng(5)
+    backend = make_backend(backend_config(name), BackendContext(rng=np.random.default_rng(0)))
+    for k in range(len(t)):
+        cs = [PosePrior(0, wTb[0], COV)] if k == 0 else [
+            Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k] @ planar(
+                *rng.normal(0.0, 0.01, 2), rng.normal(0.0, np.deg2rad(0.5))), COV, s)
+            for s in SOURCES]
+        if landmark is not None:
+            b_l = (inverse(wTb[k]) @ np.append(landmark, 1.0))[:3]
+            cs.append(LandmarkObservation(k, "lm_a", float(np.arctan2(b_l[1], b_l[0])),
+                                          float(np.linalg.norm(b_l)), np.diag([1e-4, 1e-4])))
+        backend.add(Keyframe(k, float(t[k])), cs)
+    return backend
+
+
+def assert_poses_are_the_estimates(backend):
+    """pose(k) asked before estimate() (nothing cached) equals estimate()'s pose k."""
+    keys = range(len(backend.estimate().keys))
+    poses = [backend.pose(k) for k in reversed(keys)][::-1]
+    est = backend.estimate()
+    np.testing.assert_allclose(np.array(poses), est.wTb, atol=1e-9)
+    assert [backend.pose(k).tolist() for k in keys] == est.wTb.tolist()  # now from the cache
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_pose_of_one_key_is_the_estimates_and_follows_a_loop_closure(name, truth):
+    backend = run_noisy(name, truth)
+    last = len(truth[0]) - 1
+    assert not np.allclose(backend.estimate().wTb[last], truth[1][last], atol=1e-3)
+    assert_poses_are_the_estimates(backend)
+    with pytest.raises(HullSlamError, match=f"no keyframe {last + 1}"):
+        backend.pose(last + 1)
+    assert backend.landmark("lm_a") is None  # none sighted
+    if LoopClosure not in type(backend).supports:
+        return
+    before = backend.pose(last)
+    wTb = truth[1]
+    backend.extend([LoopClosure(0, last, inverse(wTb[0]) @ wTb[last], COV, 30.0)])
+    assert not np.allclose(backend.pose(last), before, atol=1e-4)  # the closure moved it
+    assert_poses_are_the_estimates(backend)
+
+
+@pytest.mark.parametrize("name", [n for n, cls in BACKENDS.items()
+                                  if LandmarkObservation in cls.supports])
+def test_landmark_of_one_id_is_the_estimates(name, truth):
+    wTb = truth[1]
+    backend = run_noisy(name, truth, landmark=(wTb[0] @ np.array([2.0, 0.5, 0.0, 1.0]))[:3])
+    backend.pose(0)  # a pose read leaves nothing cached that the landmark would reuse
+    got = backend.landmark("lm_a")
+    est = backend.estimate()
+    assert set(est.landmarks) == {"lm_a"}
+    np.testing.assert_allclose(got, est.landmarks["lm_a"], atol=1e-9)
+    np.testing.assert_allclose(backend.landmark("lm_a"), est.landmarks["lm_a"], atol=0)
+    assert backend.landmark("lm_b") is None
 
 
 @pytest.mark.parametrize("name", BACKENDS)

@@ -149,6 +149,17 @@ class Backend(Protocol):
         """The current estimate of every keyframe so far."""
         ...
 
+    def pose(self, key: int) -> np.ndarray:
+        """Keyframe ``key``'s pose wTb (4, 4) in the world frame, as ``estimate()`` has it,
+        without making the whole estimate (a stage reads a few poses per keyframe: this keeps
+        its cost flat however long the mission). Raises HullSlamError for an unknown key."""
+        ...
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        """Landmark ``landmark_id``'s world position (3,), as ``estimate().landmarks`` has
+        it, or None when the back-end holds no such landmark."""
+        ...
+
     def marginal_covariance(self, key: int) -> np.ndarray:
         """Marginal covariance (6, 6) of keyframe ``key``'s pose, rotation first, in the
         body frame (GTSAM's Pose3 convention: wTb Exp(xi))."""

@@ -104,6 +104,14 @@ class OdometryOnly:
         wTb = np.array([self._poses[k] for k in self._keys]).reshape(-1, 4, 4)
         return Estimate(np.array(self._keys, dtype=int), np.array(self._t), wTb)
 
+    def pose(self, key: int) -> np.ndarray:
+        if key not in self._poses:
+            raise HullSlamError(f"backend: no keyframe {key}")
+        return self._poses[key].copy()
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        return None  # odometry only: no landmarks
+
     def diagnostics(self) -> Diagnostics:
         return Diagnostics()
 

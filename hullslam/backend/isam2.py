@@ -262,6 +262,21 @@ class Isam2Backend:
         landmarks = {lid: np.asarray(result.atPoint3(L(j))) for lid, j in self._landmarks.items()}
         return Estimate(keys, np.array([kf.t_s for kf in self._keyframes]), wTb, landmarks)
 
+    def pose(self, key: int) -> np.ndarray:
+        if key not in self._keys:
+            raise HullSlamError(f"backend: no keyframe {key}")
+        if self.config.batch:
+            return self._values().atPose3(X(key)).matrix()
+        return self._pose_of(key)  # the cached estimate, else this variable's alone
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        j = self._landmarks.get(landmark_id)
+        if j is None:
+            return None
+        if self.config.batch or self._result is not None:
+            return np.asarray(self._values().atPoint3(L(j)))
+        return np.asarray(self._isam.calculateEstimatePoint3(L(j)))
+
     def marginal_covariance(self, key: int) -> np.ndarray:
         if key not in self._keys:
             raise HullSlamError(f"backend: no keyframe {key}")

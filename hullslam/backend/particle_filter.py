@@ -427,6 +427,15 @@ class ParticleFilter:
                                                     self.landmark_covariances(True))
         return self._cache["best"]
 
+    def pose(self, key: int) -> np.ndarray:
+        if key not in self._level_of:
+            raise HullSlamError(f"backend: no keyframe {key}")
+        return _poses(self._require_chart(), _mean_state(self._states_at(key), np.exp(self.logw)))
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        j = self._landmark_slots(False).get(landmark_id) if self._levels else None
+        return None if j is None else self._landmark_mean(j, self._landmark_weights(False))
+
     def marginal_covariance(self, key: int) -> np.ndarray:
         if key not in self._level_of:
             raise HullSlamError(f"backend: no keyframe {key}")
@@ -1110,16 +1119,17 @@ class ParticleFilter:
         them (``best``: the best particle's)."""
         if not self._levels:
             return {}
-        chart = self._require_chart()
         w = self._landmark_weights(best)
-        out = {}
-        for lid, j in self._landmark_slots(best).items():
-            have = self.lm_count > j
-            wj = w * have
-            if wj.sum() <= 0.0:
-                continue
-            out[lid] = chart.lift_points((wj / wj.sum()) @ self.lm_mu[:, j])
-        return out
+        means = {lid: self._landmark_mean(j, w) for lid, j in self._landmark_slots(best).items()}
+        return {lid: p for lid, p in means.items() if p is not None}
+
+    def _landmark_mean(self, j: int, w: np.ndarray) -> np.ndarray | None:
+        """World position of landmark slot j: the mean over the particles that have it under
+        weights ``w`` (N,); None when none has it."""
+        wj = w * (self.lm_count > j)
+        if wj.sum() <= 0.0:
+            return None
+        return self._require_chart().lift_points((wj / wj.sum()) @ self.lm_mu[:, j])
 
     def _as_estimate(self, x: np.ndarray, landmarks: dict[str, np.ndarray],
                      landmark_cov: dict[str, np.ndarray]) -> Estimate:

@@ -120,7 +120,16 @@ class EstimateView(Protocol):
     """A back-end's current state, as an estimate-aware front-end sees it."""
 
     def estimate(self) -> Any:
-        """The back-end's current Estimate (keys, t_s, wTb, landmarks)."""
+        """The back-end's current Estimate (keys, t_s, wTb, landmarks): every keyframe, so
+        its cost grows with the mission; a stage that needs a few poses asks for them."""
+        ...
+
+    def pose(self, key: int) -> np.ndarray:
+        """Keyframe ``key``'s pose wTb (4, 4) as the estimate has it (``Backend.pose``)."""
+        ...
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        """A landmark's world position (3,), None when the back-end has none of that id."""
         ...
 
     def marginal_covariance(self, key: int) -> np.ndarray:

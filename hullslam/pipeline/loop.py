@@ -107,6 +107,12 @@ class _View:
     def estimate(self) -> Estimate:
         return self._backend.estimate()
 
+    def pose(self, key: int) -> np.ndarray:
+        return self._backend.pose(key)
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        return self._backend.landmark(landmark_id)
+
     def marginal_covariance(self, key: int) -> np.ndarray:
         return self._backend.marginal_covariance(key)
 

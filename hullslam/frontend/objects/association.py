@@ -139,24 +139,25 @@ class Association:
 
 @dataclass
 class PoseSource:
-    """The current estimate and marginals, read at most once per keyframe each."""
+    """The back-end's poses, landmarks and marginals for one keyframe's stage: each asked of
+    the view (``EstimateView``) one key at a time and at most once, so a keyframe costs
+    what it reads, not the length of the mission (the whole estimate is never made here)."""
 
     view: object
-    _estimate: object = None
     _poses: dict[int, np.ndarray] = field(default_factory=dict)
+    _landmarks: dict[str, np.ndarray | None] = field(default_factory=dict)
     _covs: dict[int, np.ndarray] = field(default_factory=dict)
 
-    @property
-    def estimate(self):
-        if self._estimate is None:
-            self._estimate = self.view.estimate()
-            self._poses = {int(k): T for k, T in zip(self._estimate.keys, self._estimate.wTb,
-                                                     strict=True)}
-        return self._estimate
-
     def pose(self, key: int) -> np.ndarray:
-        _ = self.estimate
+        if key not in self._poses:
+            self._poses[key] = np.asarray(self.view.pose(key), dtype=float)
         return self._poses[key]
+
+    def landmark(self, landmark_id: str) -> np.ndarray | None:
+        if landmark_id not in self._landmarks:
+            p = self.view.landmark(landmark_id)
+            self._landmarks[landmark_id] = None if p is None else np.asarray(p, dtype=float)
+        return self._landmarks[landmark_id]
 
     def cov(self, key: int) -> np.ndarray:
         if key not in self._covs:
@@ -206,9 +207,9 @@ class ObjectMap:
         sighting."""
         if obj.apriori:
             return obj.w_p
-        lm = poses.estimate.landmarks.get(obj.id)
+        lm = poses.landmark(obj.id)
         if lm is not None:
-            return np.asarray(lm, dtype=float)
+            return lm
         return (poses.pose(obj.ref_key) @ np.r_[obj.ref_xy_b, 0.0, 1.0])[:3]
 
     def add(self, det: Detection, key: int, t_s: float, poses: PoseSource) -> MapObject:
