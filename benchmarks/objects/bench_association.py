@@ -29,7 +29,6 @@ cv2.setNumThreads(1)  # one thread, so the thread's CPU time is the whole cost
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from hullslam.backend.base import Estimate  # noqa: E402
 from hullslam.config.objects import ObjectAssociationConfig, ObjectsConfig  # noqa: E402
 from hullslam.constraints import Keyframe  # noqa: E402
 from hullslam.frontend.base import FrontendContext, KeyframeEvent  # noqa: E402
@@ -46,9 +45,11 @@ class View:
         self.wTb = wTb
         self.cov = np.diag(np.r_[np.full(3, np.deg2rad(sigma_deg)) ** 2, np.full(3, sigma_m) ** 2])
 
-    def estimate(self) -> Estimate:
-        return Estimate(np.arange(len(self.wTb)), np.arange(len(self.wTb), dtype=float),
-                        self.wTb)
+    def pose(self, key: int) -> np.ndarray:
+        return self.wTb[key]
+
+    def landmark(self, landmark_id: str) -> None:
+        return None
 
     def marginal_covariance(self, key: int) -> np.ndarray:
         return self.cov
