@@ -153,3 +153,55 @@ def test_a_revisit_whose_views_do_not_overlap_is_scored_not_registered():
     stage = LoopClosureFrontend.create(CONFIG, FrontendContext(GEO))
     _, _, psr = stage._register(image, image, se3.planar(0.0, 25.0, 0.0))
     assert psr == -np.inf
+
+
+def counting_registrations(monkeypatch) -> list[int]:
+    """Count LoopClosureFrontend._register calls (one per rotation tried, plus the last)."""
+    calls: list[int] = []
+    register = LoopClosureFrontend._register
+
+    def counted(self, *args):
+        calls.append(1)
+        return register(self, *args)
+
+    monkeypatch.setattr(LoopClosureFrontend, "_register", counted)
+    return calls
+
+
+@pytest.mark.parametrize(("sigma_deg", "registrations"), [(0.01, 4), (2.0, 6)])
+def test_the_rotations_tried_cover_three_sigma_of_the_guess(monkeypatch, sigma_deg,
+                                                            registrations):
+    """One object: the guess's rotation is the estimate's. Sure to its floor (0.5 deg, 3
+    sigma 1.5 deg) one 2 deg step either way is tried, then the last registration (4); at 2
+    deg sigma the whole +-4 deg search (5 tries + 1)."""
+    calls = counting_registrations(monkeypatch)
+    hole = [o for o in SCENE if o["id"] == "h1"]
+    stage, out, _ = run_revisit(hole, hole, (100.3, 5.6, np.deg2rad(0.3)),
+                                drift=(0.05, -0.05, np.deg2rad(0.2)), sigma_m=0.1,
+                                sigma_deg=sigma_deg)
+    assert len([c for c in stage.candidates if c.kind == "keyframe"]) == 1
+    assert len(calls) == registrations
+
+
+def test_a_rejected_reference_is_not_verified_again_for_retry_s():
+    """The look-alike place of the aliasing test, seen at keyframes 1-3 (t 100, 101, 102 s):
+    rejected at t 100, the reference is skipped at 101 (under retry_s 2 s) and verified again
+    at 102."""
+    shifted = [{**o, "id": o["id"] + "_b", "g_m": o["g_m"] + 0.4} for o in SCENE]
+    scene = SCENE + [{**o, "s_m": o["s_m"] + 30.0} for o in shifted]
+    B = (130.0, 5.5, np.deg2rad(2.0))
+    (im_a,) = frames(scene, [A], [5])
+    (im_b,) = frames(scene, [B], [6])
+    wA, wB = se3.planar(*A), se3.planar(*B)
+    wEst = wB @ (se3.inverse(wB) @ wA @ se3.planar(0.0, 0.4, 0.0))  # at A's place, 0.4 m off
+    stage = LoopClosureFrontend.create(CONFIG, FrontendContext(GEO))
+    stage.after(KeyframeEvent(Keyframe(0, 0.0), SonarFrame(0, 0.0, im_a), {}),
+                View(wA[None], [0.01], [0.05]))
+    scored = []
+    for k, t in ((1, 100.0), (2, 101.0), (3, 102.0)):
+        view = View(np.stack([wA] + [wEst] * k), [0.01] + [0.5] * k, [0.05] + [3.0] * k)
+        assert stage.after(KeyframeEvent(Keyframe(k, t), SonarFrame(k, t, im_b), {}),
+                           view) == []
+        scored.append(len([c for c in stage.candidates if c.kind == "keyframe"]))
+    assert CONFIG.loop_closure.retry_s == 2.0
+    assert scored[0] >= 1 and scored[1] == scored[0] and scored[2] > scored[1]

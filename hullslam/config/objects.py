@@ -156,16 +156,21 @@ class LoopClosureConfig(StrictModel):
     consistency_probability: float = Field(0.999, gt=0, lt=1)
     object_probability: float = Field(0.99, gt=0, lt=1)
     # At most this many reference keyframes registered per keyframe, and after an accepted
-    # closure none for ``hold_s`` (the revisit goes on; one closure per pass is enough).
+    # closure none for ``hold_s`` (the revisit goes on; one closure per pass is enough). A
+    # reference rejected is not verified again for ``retry_s`` (the next keyframes of the
+    # pass see it nearly as this one did).
     max_registrations: int = Field(2, ge=1, le=20)
     hold_s: float = Field(5.0, ge=0, le=3600)
+    retry_s: float = Field(2.0, ge=0, le=3600)
     # The registration of the two frames: a preset's short name or its section, as
     # ``frontend.sonar_odometry.registration`` takes it; the Cartesian fan's width, px.
     registration: PresetSection = DefaultPreset()
     width_px: int = Field(512, ge=128, le=4096)
-    # Rotations about the matched objects' centre tried before the last registration: up to
-    # search_deg either way in steps of search_step_deg (the objects' positions leave the
-    # rotation less sure than the translation).
+    # Rotations about the matched objects' centre tried before the last registration (the
+    # objects' positions leave the rotation less sure than the translation): the steps of
+    # search_step_deg within 3 sigma of the guess's rotation either way (the objects' rigid
+    # fit; one object: the estimate's), rounded, at most search_deg. (Ranking the tries on a coarser
+    # fan, 256 or 384 px, picked the wrong rotation: benchmarks/objects/README.md.)
     search_deg: float = Field(4.0, ge=0, le=45)
     search_step_deg: float = Field(2.0, gt=0, le=45)
     # Relative-pose covariance of an accepted closure: the registration's, scaled by this

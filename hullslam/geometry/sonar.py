@@ -160,6 +160,18 @@ def polar_to_plate(geometry: SonarGeometry, range_m: np.ndarray, bearing_rad: np
     return x_sonar * np.cos(t) + z_sonar * np.sin(t), y_sonar
 
 
+@lru_cache(maxsize=16)
+def _bins_on_plate(geometry: SonarGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """The plate point (x, y) of every polar bin, about the robot's centre (the sonar's foot
+    plus the mount), each (n_range_bins, n_beams), read-only: the same for every view."""
+    rows, _ = geometry.shape
+    r = geometry.range_min_m + np.arange(rows) * geometry.range_resolution_m
+    x, y = polar_to_plate(geometry, r[:, None], geometry.bearings_rad[None, :])
+    x, y = x + geometry.mount_x_m, y + geometry.mount_y_m
+    x.flags.writeable = y.flags.writeable = False
+    return x, y
+
+
 def view_from(polar: np.ndarray, geometry: SonarGeometry, kTr: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
     """A polar frame taken at body pose k resampled to how the flat plate it shows would look
@@ -169,12 +181,10 @@ def view_from(polar: np.ndarray, geometry: SonarGeometry, kTr: np.ndarray
     into body k and looked up in ``polar`` (``plate_to_polar``, bilinear). Returns the image
     (float32, the polar shape) and the bins (bool) that frame k saw.
     """
-    rows, cols = geometry.shape
-    r = geometry.range_min_m + np.arange(rows) * geometry.range_resolution_m
-    x, y = polar_to_plate(geometry, r[:, None], geometry.bearings_rad[None, :])
-    mx, my = geometry.mount_x_m, geometry.mount_y_m
-    xk = kTr[0, 0] * (x + mx) + kTr[0, 1] * (y + my) + kTr[0, 3] - mx
-    yk = kTr[1, 0] * (x + mx) + kTr[1, 1] * (y + my) + kTr[1, 3] - my
+    rows, _ = geometry.shape
+    x, y = _bins_on_plate(geometry)
+    xk = kTr[0, 0] * x + kTr[0, 1] * y + (kTr[0, 3] - geometry.mount_x_m)
+    yk = kTr[1, 0] * x + kTr[1, 1] * y + (kTr[1, 3] - geometry.mount_y_m)
     col, row = plate_to_polar(geometry, xk, yk)
     valid = np.isfinite(col) & np.isfinite(row) & (row >= 0) & (row <= rows - 1)
     map_col = np.where(valid, col, -1.0).astype(np.float32)

@@ -350,6 +350,7 @@ class LoopClosureFrontend(_ObjectStage):
                               np.deg2rad(lc.floor_sigma_deg) ** 2])
         self.images: dict[int, np.ndarray] = {}  # reference keyframes' frames
         self.last_closure_s = -math.inf
+        self.rejected_s: dict[int, float] = {}  # reference keyframe -> when last rejected
         self.event_ms: list[float] = []
 
     def _update_map(self, event: KeyframeEvent, dets: tuple[Detection, ...],
@@ -373,7 +374,8 @@ class LoopClosureFrontend(_ObjectStage):
             p = assoc.pairs[n]
             obj = self.map.objects[p.j]
             if (obj.confirmed and p.ref_key is not None
-                    and t_s - obj.ref_t_s >= self.lc.min_gap_s and p.ref_key in self.images):
+                    and t_s - obj.ref_t_s >= self.lc.min_gap_s and p.ref_key in self.images
+                    and t_s - self.rejected_s.get(p.ref_key, -math.inf) >= self.lc.retry_s):
                 by_ref[p.ref_key].append(n)
         if not by_ref:
             return landmarks
@@ -386,6 +388,7 @@ class LoopClosureFrontend(_ObjectStage):
                 out.append(closure)
                 self.last_closure_s = t_s
                 break
+            self.rejected_s[ref] = t_s
         self.event_ms.append(1e3 * (time.perf_counter() - t0))
         return out
 
@@ -424,20 +427,30 @@ class LoopClosureFrontend(_ObjectStage):
         rTk_est = se3.inverse(poses.pose(ref)) @ poses.pose(key)
         refs = np.array([self.map.objects[assoc.pairs[n].j].ref_xy_b for n in matched])
         seen = np.array([dets[assoc.pairs[n].i].xy_b_m for n in matched])
+        c = seen.mean(axis=0)
+        p_rel = assoc.pairs[matched[0]].p_rel[np.ix_(PLANAR, PLANAR)]
         if len(matched) >= 2:
             R, t = se3.rigid_alignment(seen, refs)
+            # The fit's rotation variance: the points' noise over their spread about c.
+            noise = sum(np.linalg.eigvalsh(dets[assoc.pairs[n].i].cov_b)[-1]
+                        + np.linalg.eigvalsh(self.map.objects[assoc.pairs[n].j].ref_cov_b)[-1]
+                        for n in matched) / len(matched)
+            var_rot = noise / max(float(np.sum((seen - c) ** 2)), 1e-12)
         else:
             R = rTk_est[:2, :2]
             t = refs[0] - R @ seen[0]
+            var_rot = p_rel[2, 2]
         guess = se3.planar(t[0], t[1], math.atan2(R[1, 0], R[0, 0]))
         # The objects pin the translation at their centre better than the rotation about it,
         # which the registration cannot correct together with the sideways offset it implies:
-        # a few rotations about that centre are tried, the sharpest peak wins, and one more
-        # registration from there gives the pose.
+        # rotations about that centre are tried, the steps within 3 sigma of the guess's
+        # rotation (at most search_deg), the sharpest peak wins, and one more registration
+        # from there gives the pose.
         lc = self.lc
-        c = seen.mean(axis=0)
+        steps = min(int(lc.search_deg / lc.search_step_deg + 1e-9),
+                    round(3.0 * math.degrees(math.sqrt(var_rot)) / lc.search_step_deg))
         best = None
-        for a in np.arange(-lc.search_deg, lc.search_deg + 1e-9, lc.search_step_deg):
+        for a in lc.search_step_deg * np.arange(-steps, steps + 1):
             turn = se3.planar(*c, 0.0) @ se3.planar(0.0, 0.0, np.deg2rad(a)) @ \
                 se3.planar(*-c, 0.0)
             tried = self._register(self.images[ref], event.frame.image, guess @ turn)
@@ -445,7 +458,6 @@ class LoopClosureFrontend(_ObjectStage):
                 best = tried
         rTk, cov3, psr = self._register(self.images[ref], event.frame.image, best[0])
         # Against the estimate: the planar difference under the relative uncertainty.
-        p_rel = assoc.pairs[matched[0]].p_rel[np.ix_(PLANAR, PLANAR)]
         diff = se3.inverse(rTk_est) @ rTk
         e = np.array([diff[0, 3], diff[1, 3], se3.yaw_of(diff)])
         cov3 = cov3 * lc.covariance_scale + self.floor
