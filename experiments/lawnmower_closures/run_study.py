@@ -10,7 +10,8 @@ two sources. Then ``hullslam compare`` of the four back-end runs (the error agai
 the trajectories) and ``hullslam pr`` of the two with closures (closure precision and
 recall, the time per loop-closure event, the accepted closures on the chart). Writes
 RESULTS.md, summary.csv and figures/ next to this file. ``--set KEY=VALUE`` changes both runs
-(e.g. ``dataset.overrides=[]`` for the whole 1 km mission: README.md).
+(e.g. ``dataset.overrides=[]`` for the whole 1 km mission: README.md); ``--jobs 2`` runs the
+two side by side.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -47,8 +49,8 @@ def run(work: Path, name: str, sets: list[str]) -> tuple[Path, float]:
         return out, float("nan")
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
-    print(run_experiment(load_config(ExperimentConfig, HERE / "section.yaml", sets), out),
-          flush=True)
+    config = load_config(ExperimentConfig, HERE / "section.yaml", sets)
+    print(run_experiment(config, out, base_dir=HERE), flush=True)
     return out, time.perf_counter() - t0
 
 
@@ -66,10 +68,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", type=Path, required=True)
     ap.add_argument("--set", dest="sets", action="append", default=[])
+    ap.add_argument("--jobs", type=int, default=1, choices=(1, 2),
+                    help="2: the two runs side by side (one process each)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    closures, t_closures = run(args.work, "closures", args.sets)
-    open_, t_open = run(args.work, "open", args.sets + OFF)
+    with ProcessPoolExecutor(args.jobs) as pool:
+        jobs = [pool.submit(run, args.work, "closures", args.sets),
+                pool.submit(run, args.work, "open", args.sets + OFF)]
+        (closures, t_closures), (open_, t_open) = (j.result() for j in jobs)
     # Back-end runs under distinct names for the comparison (compare labels by folder name).
     labelled = args.work / "labelled"
     shutil.rmtree(labelled, ignore_errors=True)
