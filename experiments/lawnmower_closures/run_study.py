@@ -102,6 +102,8 @@ def main() -> None:
 def write_results(args, pairs, analyses, wall_s) -> None:
     load = machine_load()
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    merged = subprocess.run(["git", "merge-base", "--is-ancestor", "main", "HEAD"], cwd=HERE,
+                            check=False).returncode == 0
     sets = "".join(f" --set {s}" for s in args.sets)
     lines = [
         "# Lawn-mower with loop closures: results (reduced study)", "",
@@ -109,7 +111,8 @@ def write_results(args, pairs, analyses, wall_s) -> None:
         f"{args.work}{sets}`", "",
         f"Generated {now} on {platform.node()} ({load['cpu_count']} cores, shared; load "
         f"average {load['load_average_1min']}) at commit {git('rev-parse', '--short', 'HEAD')} "
-        f"(main merged in: {git('rev-parse', '--short', 'main')}); wall time of the runs "
+        f"(main {git('rev-parse', '--short', 'main')} "
+        f"{'merged in' if merged else 'not merged in'}); wall time of the runs "
         f"(both back-ends each): closures {wall_s[0]:.0f} s, open {wall_s[1]:.0f} s. Every "
         "number is from the real front-ends on rendered sonar frames.", "",
         "| back-end | sources | ATE RMSE m | ATE max m | error build-up final % | "
