@@ -10,7 +10,7 @@ the sonar are cached.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -124,26 +124,89 @@ def forward_of_centre(geometry: SonarGeometry, dtheta: float, x_m: float, y_m: f
     return float(c * tx + s * ty)
 
 
-def forward_removed_polar(polar_dec: np.ndarray, geometry: SonarGeometry,
-                          grid: RobotPolarGrid, levels: int, ground: bool, forward_m: float,
-                          left_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Frame 2's decimated polar image on the centred grid with a translation taken out.
+def forward_removed_polar(polar_dec: np.ndarray, geometry: SonarGeometry, levels: int,
+                          ground: bool, forward_m: float, left_m: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Frame 2's decimated polar image on the centred grid (``robot_polar_grid(geometry,
+    levels, ground)``) with a translation taken out.
 
     Cell (rho, phi) samples frame 2 at the point (forward_m, left_m) (frame 2's axes) behind
     rho (cos phi, sin phi): if frame 2 is frame 1 moved by that and turned about the centre,
-    the result is frame 1 turned only, a pure column shift of ``grid``. The maps are
-    computed per call (~1 ms): the motion changes with every pair.
+    the result is frame 1 turned only, a pure column shift of the grid. The maps are those
+    of ``robot_polar_maps`` with the mount moved by the translation (to ~1e-5 px), computed
+    per call from the cached rays of the grid's cells (``_moved_rays``: no arctan2 per cell).
 
     Returns:
         The image (float32, 0 where the point is outside the fan) and where it is inside
         (bool, the grid's shape).
     """
-    shifted = replace(geometry, mount_x_m=geometry.mount_x_m + forward_m,
-                      mount_y_m=geometry.mount_y_m + left_m)
-    map_col, map_row = robot_polar_maps(shifted, levels, grid.rho_m, grid.phi_rad, ground)
-    image = cv2.remap(polar_dec, map_col, map_row, cv2.INTER_LINEAR,
-                      borderMode=cv2.BORDER_CONSTANT)
-    return image, map_col >= 0
+    bearing, rng = _moved_rays(geometry, levels, ground, forward_m, left_m)
+    scale = 2.0**levels
+    if geometry.bearings_deg is None:  # uniform beams: the linear map, in float32
+        half = np.deg2rad(geometry.fov_deg) / 2.0
+        per_rad = (geometry.n_beams - 1) / (2.0 * half)
+        col = cv2.addWeighted(bearing, -per_rad / scale, bearing, 0.0, half * per_rad / scale)
+        col_max = (geometry.n_beams - 1) / scale
+    else:
+        col = (geometry.column_of_bearing(bearing) / scale).astype(np.float32)
+        col_max = np.inf
+    row = cv2.addWeighted(rng, 1.0 / (geometry.range_resolution_m * scale), rng, 0.0,
+                          -geometry.range_min_m / (geometry.range_resolution_m * scale))
+    row_max = (geometry.n_range_bins - 1) / scale
+    inside = (col >= 0.0) & (col <= col_max) & (row >= 0.0) & (row <= row_max)
+    col[~inside] = -1.0
+    row[~inside] = -1.0
+    image = cv2.remap(polar_dec, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    return image, inside
+
+
+@lru_cache(maxsize=8)
+def _grid_rays(geometry: SonarGeometry, levels: int, ground: bool
+               ) -> tuple[np.ndarray, ...]:
+    """Per cell of ``robot_polar_grid(geometry, levels, ground)`` (float32): the point (x, y)
+    in the sonar frame (on the plate from the sonar's foot when ``ground``), the forward
+    coordinate x_s its bearing is measured with (x cos t + h sin t on the plate, see
+    ``plate_to_polar``; x on the slant fan), the bearing atan2(y, x_s), x_s^2 + y^2 and the
+    squared slant range x^2 + y^2 (+ h^2 on the plate)."""
+    grid = robot_polar_grid(geometry, levels, ground)
+    x = grid.rho_m[:, None] * np.cos(grid.phi_rad)[None, :] - geometry.mount_x_m
+    y = grid.rho_m[:, None] * np.sin(grid.phi_rad)[None, :] - geometry.mount_y_m
+    tilt = np.deg2rad(geometry.tilt_deg)
+    xs = x * np.cos(tilt) + geometry.height_m * np.sin(tilt) if ground else x
+    h2 = geometry.height_m**2 if ground else 0.0
+    return tuple(v.astype(np.float32) for v in (x, y, xs, np.arctan2(y, xs), xs**2 + y**2,
+                                                 x**2 + y**2 + h2))
+
+
+def _moved_rays(geometry: SonarGeometry, levels: int, ground: bool, forward_m: float,
+                left_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(bearing, slant range) of every grid cell's point moved by (-forward_m, -left_m).
+
+    The bearing is the cell's plus the angle between the two rays, atan(cross / dot) with
+    cross = y fs - x_s l and dot = |r_s|^2 - (x_s fs + y l) (fs the forward step along x_s:
+    f cos t on the plate), by its series below 0.1 rad (truncation < 1e-12 rad, every cell
+    but a few next to the sonar) and np.arctan2 above; the range from
+    |r|^2 - 2 (x f + y l) + f^2 + l^2."""
+    x, y, xs, bearing, rs2, r2 = _grid_rays(geometry, levels, ground)
+    f, lft = float(forward_m), float(left_m)
+    fs = f * np.cos(np.deg2rad(geometry.tilt_deg)) if ground else f
+    cross = cv2.addWeighted(y, fs, xs, -lft, 0.0)
+    dot = cv2.subtract(rs2, cv2.addWeighted(xs, fs, y, lft, 0.0))
+    z = cv2.divide(cross, dot)
+    far = ~((dot > 0.0) & (np.abs(z) <= 0.1))
+    np.clip(z, -0.1, 0.1, out=z)  # the far cells' series is replaced below
+    z2 = cv2.multiply(z, z)
+    poly = np.float32(1.0 / 9.0) * z2
+    for c in (-1.0 / 7.0, 1.0 / 5.0, -1.0 / 3.0):
+        poly += np.float32(c)
+        poly *= z2
+    poly += np.float32(1.0)
+    poly *= z
+    if far.any():
+        poly[far] = np.arctan2(cross[far], dot[far])
+    rng = cv2.sqrt(cv2.add(cv2.addWeighted(x, -2.0 * f, y, -2.0 * lft, 0.0),
+                           r2 + np.float32(f * f + lft * lft)))
+    return cv2.add(bearing, poly), rng
 
 
 def fan_pixel_to_sonar(geometry: SonarGeometry, width_px: int, levels: int,
@@ -167,34 +230,63 @@ def decimated_fan_mask(geometry: SonarGeometry, width_px: int, levels: int,
 
 
 def rotated_fan(polar: np.ndarray, geometry: SonarGeometry, width_px: int, dtheta: float,
-                ground: bool, levels: int, decimated: bool = False) -> np.ndarray:
+                ground: bool, levels: int, polar_levels: int = 0) -> np.ndarray:
     """A polar image on the Cartesian fan rotated back by dtheta (``rotated_fan_columns``),
     at the working level ``levels``.
 
-    ``polar`` is the full-resolution image, resampled and then decimated; with ``decimated``
-    it is already decimated ``levels`` times and is resampled straight onto the working-level
-    fan (4^levels times fewer pixels, a little less sharp: for coarse passes). Replicating
-    the edge beam fills the wedge rotated out of the field of view; the window is zero at the
-    fan edge, so the fill carries little weight and no hard edge.
+    ``polar`` is the image after ``polar_levels`` (<= ``levels``) pyrDown steps, smoothed as
+    ``levels`` pyrDown steps of the full fan would have (``fan_prefilter``); it is resampled
+    straight onto the working-level fan (4^levels times fewer pixels than the full fan).
+    Replicating the edge beam fills the wedge rotated out of the field of view; the window
+    is zero at the fan edge, so the fill carries little weight and no hard edge.
     """
-    at = levels if decimated else 0
-    _, map_row, _ = fan_maps(geometry, width_px, ground, at)
-    fan = cv2.remap(polar, rotated_fan_columns(geometry, width_px, dtheta, ground, at),
-                    map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return fan if decimated else decimate(fan, levels)
+    _, map_row, _ = fan_maps(geometry, width_px, ground, levels, polar_levels)
+    return cv2.remap(polar, rotated_fan_columns(geometry, width_px, dtheta, ground, levels,
+                                              polar_levels),
+                     map_row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def fan_prefilter(polar: np.ndarray, geometry: SonarGeometry, width_px: int, ground: bool,
+                  levels: int, polar_levels: int = 0) -> np.ndarray:
+    """A polar image after ``polar_levels`` pyrDown steps, smoothed along range for a fan
+    sampled at the working level ``levels`` straight from it: a Gaussian of the std of
+    ``levels`` pyrDown steps on the full fan (sqrt((4^l - 1) / 3) fan px, in range bins)
+    less the pyrDown steps the image had (variances subtract); unchanged when nothing is left
+    (an image decimated as often as the fan, with bins coarser than its pixels).
+
+    Along range only: smoothing across beams as well (the same number of cells) lowered the
+    per-pair translation noise (1 m RPE -15 to -25 % on 33-cm steps of weld-line recordings)
+    but moved a sideways bias that the error build-up collects (+6 to +12 %, 0.48 -> 0.54 %
+    on one), see benchmarks/registration, "Speed"."""
+    _, _, res = cartesian_maps(geometry, width_px, ground)
+    var = ((4.0**levels - 1.0) / 3.0 * (res / geometry.range_resolution_m) ** 2
+           - (4.0**polar_levels - 1.0) / 3.0)
+    if var <= 1e-6:
+        return polar
+    k = _gaussian_kernel(float(np.sqrt(var)) / 2**polar_levels)
+    return cv2.sepFilter2D(polar, -1, _ONE, k, borderType=cv2.BORDER_REPLICATE)
+
+
+_ONE = np.ones((1, 1), np.float32)
+
+
+@lru_cache(maxsize=8)
+def _gaussian_kernel(sigma: float) -> np.ndarray:
+    return cv2.getGaussianKernel(2 * int(np.ceil(3.0 * sigma)) + 1, sigma).astype(np.float32)
 
 
 def rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
-                        ground: bool = False, levels: int = 0) -> np.ndarray:
+                        ground: bool = False, levels: int = 0,
+                        polar_levels: int | None = None) -> np.ndarray:
     """Polar column map of frame 2 seen in frame 1's orientation (rotated back by dtheta
     about the sonar origin): the fan pixel at bearing b samples frame 2 at bearing b - dtheta.
 
     On the ground-plate fan the rotation is about the sonar's foot on the plate; the tilted
     sonar's bearing then turns by dtheta * d(bearing)/d(azimuth) (first order in dtheta).
-    With ``levels`` > 0: the map of the working-level fan into the polar image decimated as
-    often (see ``fan_maps``).
+    With ``levels`` > 0: the map of the working-level fan into the polar image decimated
+    ``polar_levels`` times (None: as often; see ``fan_maps``).
     """
-    map_col, _, rate = fan_maps(geometry, width_px, ground, levels)
+    map_col, _, rate = fan_maps(geometry, width_px, ground, levels, polar_levels)
     if rate is not None:
         return cv2.scaleAdd(rate, float(dtheta), map_col)
     full_col, _, _ = cartesian_maps(geometry, width_px, ground)
@@ -207,19 +299,23 @@ def rotated_fan_columns(geometry: SonarGeometry, width_px: int, dtheta: float,
         col2 = np.where(inside, geometry.column_of_bearing(
             fan_bearings(geometry, width_px, ground) - turn), -1.0)
         col2 = np.nan_to_num(col2, nan=-1.0).astype(np.float32)
-    return col2 if levels == 0 else decimated_map(col2, levels)
+    return col2 if levels == 0 else decimated_map(col2, levels, polar_levels)
 
 
 @lru_cache(maxsize=16)
-def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int,
+             polar_levels: int | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The fan's remap maps at a working level, and how its columns turn with the rotation.
 
-    Working pixel (i, j) sits at full-resolution (2^l i, 2^l j) in the fan and in the polar
-    image alike, so the maps are the full ones subsampled and divided by 2^l (-1 kept
-    outside). rate: float32 d(polar column)/d(dtheta) per fan pixel (0 outside) for the
-    ground-plate fan of uniformly spaced beams, where ``rotated_fan_columns`` is then one
-    cv2.scaleAdd; None otherwise.
+    Working pixel (i, j) sits at full-resolution (2^l i, 2^l j) in the fan and in a polar
+    image decimated as often (l = ``levels``), so the maps are the full ones subsampled by
+    2^l and divided by 2^p, p = ``polar_levels`` (None: l) the polar image's level. Outside
+    the fan both maps point at bin (0, 0), the value cv2.remap's BORDER_REPLICATE gives the
+    usual -1 there, but on its fast path (3x faster on a fan box 37 % outside the fan; the
+    taper windows are zero there). rate: float32 d(polar column)/d(dtheta) per fan pixel (0
+    outside) for the ground-plate fan of uniformly spaced beams, where
+    ``rotated_fan_columns`` is then one cv2.scaleAdd; None otherwise.
     """
     map_col, map_row, _ = cartesian_maps(geometry, width_px, ground)
     rate = None
@@ -227,18 +323,23 @@ def fan_maps(geometry: SonarGeometry, width_px: int, ground: bool, levels: int
         spacing = np.deg2rad(geometry.fov_deg) / (geometry.n_beams - 1)
         rate = np.where(map_col >= 0, bearing_per_azimuth(geometry, width_px) / spacing,
                         0.0).astype(np.float32)
-    if levels == 0:
-        return map_col, map_row, rate
-    scale = np.float32(2**levels)
-    return (decimated_map(map_col, levels), decimated_map(map_row, levels),
-            None if rate is None else rate[::2**levels, ::2**levels] / scale)
+    if levels > 0:
+        polar_levels = levels if polar_levels is None else polar_levels
+        map_col = decimated_map(map_col, levels, polar_levels)
+        map_row = decimated_map(map_row, levels, polar_levels)
+        rate = None if rate is None else rate[::2**levels, ::2**levels] / np.float32(
+            2**polar_levels)
+    return np.maximum(map_col, 0.0), np.maximum(map_row, 0.0), rate
 
 
-def decimated_map(full: np.ndarray, levels: int) -> np.ndarray:
-    """A full-resolution remap map (-1 outside) at the working level ``levels``."""
+def decimated_map(full: np.ndarray, levels: int, polar_levels: int | None = None
+                  ) -> np.ndarray:
+    """A full-resolution remap map (-1 outside) at the working level ``levels``, into a
+    polar image decimated ``polar_levels`` times (None: as often)."""
     s = 2**levels
     sub = full[::s, ::s]
-    return np.where(sub >= 0, sub / np.float32(s), np.float32(-1.0)).astype(np.float32)
+    scale = np.float32(2 ** (levels if polar_levels is None else polar_levels))
+    return np.where(sub >= 0, sub / scale, np.float32(-1.0)).astype(np.float32)
 
 
 def polar_mask_on_fan(valid: np.ndarray, map_col: np.ndarray, map_row: np.ndarray
