@@ -241,16 +241,22 @@ def test_pf_run_same_seed_same_bits(pf_runs):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
 
 
-def lane_scene(x0_m: float, noise_seed: int):
+def lane_scene(x0_m: float, noise_seed: int, x_sigma_m: float = 6.0,
+               kidnap: tuple[int, float] | None = None):
     """Relocalisation (a stand-in: sightings from the true poses plus noise, not a detector):
     a straight 30 m run along x from x0_m, a keyframe every 0.5 m, 30 anodes of the a-priori map
     scattered 0.8-2.5 m either side of the lane over x -5..55 m, seen ahead within 4 m and
     +-60 deg (1 deg, 2 cm); the start known only as "somewhere on the 20 m lane x 0..20":
-    x = 10 m, sigma 6 m (the uniform's), y and heading known."""
+    x = 10 m, sigma ``x_sigma_m`` (6 m: the uniform's), y and heading known. kidnap (K, dx):
+    from keyframe K on the robot is dx further along x than it drove (the odometry is of the
+    drive)."""
     rng = np.random.default_rng(noise_seed)
     n_keyframes, step_m = 61, 0.5
-    wTb = planar(x0_m + step_m * np.arange(n_keyframes), np.zeros(n_keyframes),
-                 np.zeros(n_keyframes))
+    driven = planar(x0_m + step_m * np.arange(n_keyframes), np.zeros(n_keyframes),
+                    np.zeros(n_keyframes))
+    wTb = driven.copy()
+    if kidnap is not None:
+        wTb[kidnap[0]:, 0, 3] += kidnap[1]
     layout = np.random.default_rng(100)
     objects = tuple(HullObject(f"a{j}", "anode", float(x), float(y), 0.3, 0.2) for j, (x, y) in
                     enumerate(zip(layout.uniform(-5, 55, 30),
@@ -258,12 +264,12 @@ def lane_scene(x0_m: float, noise_seed: int):
                                   strict=True)))
     sigmas = (0.01, 0.01, math.radians(0.2))
     obs_cov = np.diag([math.radians(1.0) ** 2, 0.02 ** 2])
-    start = np.diag([1e-6, 1e-6, math.radians(1.0) ** 2, 6.0 ** 2, 0.05 ** 2, 1e-6])
+    start = np.diag([1e-6, 1e-6, math.radians(1.0) ** 2, x_sigma_m ** 2, 0.05 ** 2, 1e-6])
     per_key = [[PosePrior(0, planar(10.0, 0.0, 0.0), start)]]
     for k in range(n_keyframes):
         if k > 0:
             e = rng.standard_normal(3) * sigmas
-            per_key.append([Odometry(k - 1, k, inverse(wTb[k - 1]) @ wTb[k] @ planar(*e),
+            per_key.append([Odometry(k - 1, k, inverse(driven[k - 1]) @ driven[k] @ planar(*e),
                                      odometry_cov(sigmas), "odometry")])
         for o in objects:
             p_b = (inverse(wTb[k]) @ np.array([o.s_m, o.g_m, 0.0, 1.0]))[:3]
@@ -274,13 +280,15 @@ def lane_scene(x0_m: float, noise_seed: int):
     return wTb, objects, per_key, step_m
 
 
-@pytest.mark.parametrize(("x0_m", "noise_seed", "travel_m"), [(3.0, 0, 7.0), (0.0, 4, 10.0)])
+@pytest.mark.parametrize(("x0_m", "noise_seed", "travel_m"), [(3.0, 0, 6.0), (7.0, 0, 2.5)])
 def test_relocalisation_on_the_a_priori_map(x0_m, noise_seed, travel_m):
     """The filter finds itself on the map from a coarse start, matching sightings to map objects
-    only (ids hidden). Measured with 2000 particles over starts x0 = 0, 3, 7, 12, 15, 18, 20 m:
-    within 0.3 m for good after 1-10 m of travel (the issue's target: 20 m); the two cases here
-    are the slowest (7.0 m, 10.0 m). With 1000 particles the start x0 = 0 (1.7 sigma from the
-    prior's mean) kept no particle near the truth and locked onto a wrong place."""
+    only (ids hidden), an unmatched sighting clutter (``clutter_extent_rad_m``). Measured with
+    2000 particles over starts x0 = 0 (noise seed 4), 3, 7, 12, 15, 18, 20 m: within 0.3 m for
+    good after 0-6 m of travel (the issue's target: 20 m), the same with 1000; the cases here
+    are the slowest two at least 2 m from the prior's mean (6.0 m, 2.5 m). (With an unmatched
+    sighting weighed at the association gate's likelihood instead: 1-10 m, and with 1000
+    particles x0 = 0 locked onto a wrong place.)"""
     wTb, objects, per_key, step_m = lane_scene(x0_m, noise_seed)
     pf = make_backend(ParticleFilterConfig(particles=2000, data_association="maximum_likelihood",
                                            new_landmarks=False, map_sigma_m=0.02),
@@ -299,6 +307,38 @@ def test_relocalisation_on_the_a_priori_map(x0_m, noise_seed, travel_m):
     later = [(given, got) for k, given, got in pf.associations() if k >= k_conv + 4]
     matched = [(given, got) for given, got in later if got is not None]
     assert len(matched) > 0.8 * len(later) and all(given == got for given, got in matched)
+
+
+@pytest.mark.parametrize("relocalise", [True, False])
+def test_a_kidnapped_filter_notices_and_finds_itself_again(relocalise):
+    """Known start (x = 10 m), lifted 12 m further along the lane at keyframe 24 (12 m of
+    travel), the odometry of the drive only; the sightings come as the objects stage sends
+    them (extend). With ``relocalise`` the share of the weight matching the sightings drops
+    from 0.7-1.0 to 0 at the lift; its fast average (0.3 per keyframe with sightings) falls
+    under 0.3 x the slow one at the 5th keyframe with sightings after it (32; 27-30 see
+    nothing): a warning there, 300 particles (30 %) reset onto sighting-object pairs at 33 and
+    34, a second warning when the sightings match again, and within 0.3 m for good from
+    keyframe 34 (5 m after the lift). Without it the error stays the lift's 12 m."""
+    wTb, objects, per_key, _ = lane_scene(10.0, 3, x_sigma_m=0.01, kidnap=(24, 12.0))
+    pf = make_backend(ParticleFilterConfig(
+        particles=1000, data_association="maximum_likelihood", new_landmarks=False,
+        map_sigma_m=0.02, relocalise={"enabled": relocalise}),
+        BackendContext(objects=objects, rng=np.random.default_rng(0)))
+    for k, cs in enumerate(per_key):
+        pf.add(Keyframe(k, float(k)), [c for c in cs if not isinstance(c, LandmarkObservation)])
+        pf.extend([c for c in cs if isinstance(c, LandmarkObservation)])
+    err = np.linalg.norm(pf.diagnostics().filtered.wTb[:, :3, 3] - wTb[:, :3, 3], axis=1)
+    assert np.all(err[:24] < 0.3)  # on track before the lift
+    warnings = [(w.key, w.message) for w in pf.warnings if w.factor == "relocalisation"]
+    if not relocalise:
+        assert warnings == []
+        assert np.all(np.abs(err[24:] - 12.0) < 0.5)
+        return
+    assert warnings[0][0] == 32 and "lost" in warnings[0][1]
+    assert len(warnings) == 2 and "match the map again" in warnings[1][1]
+    assert next(k for k in range(len(err)) if np.all(err[k:] < 0.3)) == 34
+    respread = pf.diagnostics().per_keyframe["respread"]
+    assert np.flatnonzero(respread).tolist() == [33, 34] and respread[33] == 300
 
 
 def test_gravity_without_a_hull_is_switched_off_with_a_note(tmp_path, tiny_recording):

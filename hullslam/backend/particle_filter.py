@@ -173,6 +173,23 @@ class _Stats:
     cov: list[np.ndarray] = field(default_factory=list)  # (3, 3) and its covariance
     odometry_rejected: list[float] = field(default_factory=list)
     landmark_outliers: list[float] = field(default_factory=list)
+    sightings_matched: list[float] = field(default_factory=list)  # weight share; nan: none
+    respread: list[float] = field(default_factory=list)  # particles re-spread over the map
+
+
+@dataclass
+class _Watch:
+    """The relocalisation monitor (``RelocaliseConfig``): the fast and slow averages of the
+    share of the weight that matched the sightings to landmarks, how many keyframes with
+    sightings it has seen, whether the cloud is lost and whether to re-spread particles at the
+    next keyframe (from the lost keyframe's sightings)."""
+
+    fast: float | None = None
+    slow: float | None = None
+    seen: int = 0
+    lost: bool = False
+    pending: bool = False
+    sightings: list[LandmarkObservation] = field(default_factory=list)  # the lost keyframe's
 
 
 def systematic_resample(w: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -291,6 +308,12 @@ class ParticleFilter:
                 f"a-priori map, and there is none ({len(context.objects)} objects in the map, "
                 f"use_map {cfg.use_map}, map_max_size_m {cfg.map_max_size_m}): every "
                 "observation would be dropped")
+        if cfg.relocalise.enabled and not self._objects:
+            raise HullSlamError(
+                "backend.relocalise: re-spreads particles over the a-priori map, and there is "
+                f"none ({len(context.objects)} objects in the map, use_map {cfg.use_map}, "
+                f"map_max_size_m {cfg.map_max_size_m})")
+        self._watch = _Watch()
         self._odo_gate = {d: float(chi2.ppf(cfg.odometry_gate_chi2_pct / 100.0, d))
                           for d in (1, 2, 3)}
         self._lm_gate = float(chi2.ppf(cfg.landmark_gate_chi2_pct / 100.0, 2))
@@ -348,7 +371,7 @@ class ParticleFilter:
         for c in usable:
             if isinstance(c, HullSurfacePrior):
                 self.surface_sigmas = (c.sigma_tilt_rad, c.sigma_tilt_rad, c.sigma_height_m)
-        rejected = 0
+        rejected, respread = 0, 0
         in_motion: set[int] = set()  # ids of the constraints the proposal's motion used
         logw_motion = np.zeros(self.n)
         if not self._levels:
@@ -365,8 +388,10 @@ class ParticleFilter:
                                                 + [self.config.fallback_sigma_rad ** 2]),
                                         (self.n, 3, 3)).copy()
             else:
-                x_hat, Sigma = self._predict(self._states_at(motion.base), motion.T,
-                                             motion.cov3)
+                x_base = self._states_at(motion.base)
+                if self._watch.pending and self._watch.sightings[0].key == motion.base:
+                    respread = self._respread(x_base)
+                x_hat, Sigma = self._predict(x_base, motion.T, motion.cov3)
         for c in usable:
             if isinstance(c, LandmarkPrior):
                 self._landmark_prior(k, c)
@@ -383,6 +408,8 @@ class ParticleFilter:
         logw = logw + logw_motion + self._weigh_relative(relative)
         self._stats.odometry_rejected.append(float(rejected))
         self._stats.landmark_outliers.append(float(outliers))
+        self._stats.sightings_matched.append(math.nan)
+        self._stats.respread.append(float(respread))
         self._reweigh(logw, new_level=True)
 
     def extend(self, constraints: Sequence[Constraint]) -> None:
@@ -392,19 +419,26 @@ class ParticleFilter:
         usable = self._usable(None, constraints, adding=False)
         self._cache.clear()
         logw = np.zeros(self.n)
+        matched = []  # per sighting, the share of the weight that matched it to a landmark
         relative = []
         for c in usable:
             if isinstance(c, LoopClosure | Odometry | PosePrior):
                 relative.append(c)
             elif isinstance(c, LandmarkObservation | DepthPrior):
                 x = self._states_at(c.key)
-                logw += self._update_at(c.key, x, [c])
+                inc, (used,) = self._update_at(c.key, x, [c])
+                if isinstance(c, LandmarkObservation):
+                    matched.append(float(np.exp(self.logw) @ used))
+                logw += inc
             elif isinstance(c, LandmarkPrior):
                 self._landmark_prior(k, c)
             else:
                 self._warn(k, describe(c), "only relative constraints, pose priors, depth and "
                            "landmark observations can be added to existing keyframes; skipped")
         logw += self._weigh_relative(relative)
+        if matched:
+            self._watch_sightings(k, float(np.mean(matched)),
+                                  [c for c in usable if isinstance(c, LandmarkObservation)])
         self._reweigh(logw, new_level=False)
 
     def estimate(self) -> Estimate:
@@ -451,6 +485,10 @@ class ParticleFilter:
                         "sigma_heading_deg": np.rad2deg(sigma[:, 2]),
                         "odometry_rejected": np.array(s.odometry_rejected),
                         "landmark_outliers": np.array(s.landmark_outliers)}
+        if not np.all(np.isnan(s.sightings_matched)):
+            per_keyframe["sightings_matched"] = np.array(s.sightings_matched)
+        if self.config.relocalise.enabled:
+            per_keyframe["respread"] = np.array(s.respread)
         ess = np.array(s.ess)
         metrics: dict[str, Metric] = {
             "pf_particles": Metric(self.n, ""),
@@ -569,6 +607,62 @@ class ParticleFilter:
         A = _chart_rotation(x0[2])
         Sigma = A @ cov3 @ A.T
         return np.tile(x0, (self.n, 1)), np.broadcast_to(Sigma, (self.n, 3, 3)).copy()
+
+    def _watch_sightings(self, k: int, matched: float, sightings: list[LandmarkObservation]
+                         ) -> None:
+        """The relocalisation monitor on keyframe k's sightings: ``matched``, the share of
+        the cloud's weight that matched them to a landmark (the mean over the sightings; kept
+        in the diagnostics); with ``relocalise`` on, its fast and slow averages decide
+        whether the cloud is lost (``RelocaliseConfig``), with a warning where that starts
+        and where it ends."""
+        self._stats.sightings_matched[-1] = matched
+        cfg, w = self.config.relocalise, self._watch
+        if not cfg.enabled:
+            return
+        w.seen += 1
+        if w.fast is None or w.slow is None:
+            w.fast = w.slow = matched
+            return
+        w.fast += cfg.alpha_fast * (matched - w.fast)
+        if not w.lost:
+            w.slow += cfg.alpha_slow * (matched - w.slow)
+        if w.seen < cfg.warmup:
+            return
+        lost = w.fast < cfg.ratio * w.slow
+        if lost and not w.lost:
+            self._warn(k, "relocalisation", f"the sightings matched to the map fell to "
+                       f"{w.fast:.2f} of the weight (fast average; long-term {w.slow:.2f}): "
+                       f"lost (kidnapped?); re-spreading {cfg.share:.0%} of the particles "
+                       "over the a-priori map")
+        elif w.lost and not lost:
+            self._warn(k, "relocalisation", f"the sightings match the map again ({w.fast:.2f} "
+                       f"of the weight, long-term {w.slow:.2f}): relocalised")
+        w.lost = w.pending = lost
+        w.sightings = sightings if lost else []
+
+    def _respread(self, x_base: np.ndarray) -> int:
+        """Sensor resetting: ``relocalise.share`` of the particles' base states x_base (N, 3)
+        moved (in place) to where one of the lost keyframe's sightings (drawn for each)
+        falls on one of the map's objects (drawn for each), heading kept; their map
+        landmarks reset, their weight the mean. Returns how many."""
+        cfg, chart = self.config.relocalise, self._require_chart()
+        sightings = self._watch.sightings
+        m = max(1, round(cfg.share * self.n))
+        rows = self.rng.choice(self.n, size=m, replace=False)
+        pick = self.rng.integers(len(sightings), size=m)
+        obj = self.rng.integers(len(self._objects), size=m)
+        p_b = np.stack([self._sighting_in_body(c)[:2] for c in sightings])
+        sg = np.array([(o.s_m, o.g_m) for o in self._objects])
+        A = _chart_rotation(x_base[rows, 2])[:, :2, :2]
+        x_base[rows, :2] = sg[obj] - np.einsum("mij,mj->mi", A, p_b[pick])
+        x_base[rows] = chart.clip(x_base[rows])
+        n_map = len(self._objects)
+        self.lm_mu[rows, :n_map] = sg
+        self.lm_P[rows, :n_map] = np.eye(2) * self.config.map_sigma_m ** 2
+        self.logw[rows] = -math.log(self.n)
+        self.logw -= _logsumexp(self.logw)
+        self._watch.pending = False
+        return m
 
     def _init_map(self) -> None:
         """The a-priori map's point objects as landmarks of every particle."""
@@ -836,7 +930,9 @@ class ParticleFilter:
                                            J)
         if self.config.data_association == "known":
             return _Block(r, H, S, use=known, gate=self._lm_gate)
-        return _Block(r, H, S, use=known, floor=self._new_landmark_ll(c))
+        floor = (self._new_landmark_ll(c) if self.config.new_landmarks else
+                 -math.log(self.config.clutter_extent_rad_m))
+        return _Block(r, H, S, use=known, floor=floor)
 
     def _inverse_observation(self, c: LandmarkObservation, x: np.ndarray, R: np.ndarray,
                              t: np.ndarray) -> np.ndarray:
@@ -844,6 +940,23 @@ class ParticleFilter:
         intersection with the body's tangent plane (the elevation nearest 0), unrolled into
         the chart, then two Gauss-Newton steps on the surface."""
         chart = self._require_chart()
+        p_b = self._sighting_in_body(c)
+        A = _chart_rotation(x[:, 2])[:, :2, :2]
+        lm = x[:, :2] + A @ p_b[:2]
+        z_obs = np.array([c.bearing_rad, c.range_m])
+        for _ in range(2):
+            z, _, H_p = sonar_bearing_range(R, t, self.bTs, chart.lift_points(lm))
+            Hl = H_p @ chart.point_axes(lm)
+            ok = np.abs(np.linalg.det(Hl)) > 1e-9
+            e = z_obs - z
+            e[:, 0] = wrap_angle(e[:, 0])
+            step = np.linalg.solve(np.where(ok[:, None, None], Hl, np.eye(2)), e[..., None])[..., 0]
+            lm = lm + step * ok[:, None]
+        return lm
+
+    def _sighting_in_body(self, c: LandmarkObservation) -> np.ndarray:
+        """The body point (3,) c's bearing and range see on the body's tangent plane (the
+        sonar ray's intersection with it, the elevation nearest 0)."""
         Rbs, tbs = self.bTs[:3, :3], self.bTs[:3, 3]
         cb, sb = math.cos(c.bearing_rad), math.sin(c.bearing_rad)
         a = c.range_m * (Rbs[2, 0] * cb + Rbs[2, 1] * sb)
@@ -857,19 +970,7 @@ class ParticleFilter:
             sols = (phi + math.acos(ratio), phi - math.acos(ratio))
             elev = min(sols, key=lambda e: abs(wrap_angle(e)))
         ce = math.cos(elev)
-        p_b = Rbs @ (c.range_m * np.array([ce * cb, ce * sb, math.sin(elev)])) + tbs
-        A = _chart_rotation(x[:, 2])[:, :2, :2]
-        lm = x[:, :2] + A @ p_b[:2]
-        z_obs = np.array([c.bearing_rad, c.range_m])
-        for _ in range(2):
-            z, _, H_p = sonar_bearing_range(R, t, self.bTs, chart.lift_points(lm))
-            Hl = H_p @ chart.point_axes(lm)
-            ok = np.abs(np.linalg.det(Hl)) > 1e-9
-            e = z_obs - z
-            e[:, 0] = wrap_angle(e[:, 0])
-            step = np.linalg.solve(np.where(ok[:, None, None], Hl, np.eye(2)), e[..., None])[..., 0]
-            lm = lm + step * ok[:, None]
-        return lm
+        return Rbs @ (c.range_m * np.array([ce * cb, ce * sb, math.sin(elev)])) + tbs
 
     def _apply_updates(self, key: int, level: int, x: np.ndarray,
                        measurements: list[Constraint], assoc: list[np.ndarray | None],
@@ -986,14 +1087,16 @@ class ParticleFilter:
         self.bias_P = (1.0 - K) * self.bias_P
 
     # --- weights, resampling, history --------------------------------------------------------
-    def _update_at(self, key: int, x: np.ndarray, measurements: list[Constraint]) -> np.ndarray:
+    def _update_at(self, key: int, x: np.ndarray, measurements: list[Constraint]
+                   ) -> tuple[np.ndarray, list[np.ndarray]]:
         """Weigh by (and update with) measurements of keyframe ``key`` at the current
-        particles' states there x (N, 3) (``extend``)."""
+        particles' states there x (N, 3) (``extend``): the log weights (N,) and, per
+        measurement, which particles used it (a landmark observation: matched it)."""
         zero = np.zeros((self.n, 3, 3))
         blocks, assoc = self._blocks(x, zero, measurements, [])
         _, _, logw, inliers = assimilate(blocks, x, x, zero)
         self._apply_updates(key, len(self._levels) - 1, x, measurements, assoc, inliers)
-        return logw
+        return logw, inliers
 
     def _weigh_relative(self, constraints: Sequence[Constraint]) -> np.ndarray:
         """Log weights (N,) of relative constraints between added keyframes (loop closures

@@ -269,6 +269,36 @@ class FilterImuConfig(StrictModel):
     max_dynamic_mps2: float = Field(0.3, gt=0, le=10)
 
 
+class RelocaliseConfig(StrictModel):
+    """The particle filter noticing it is lost (a kidnapped robot) and finding itself again on
+    the a-priori map, after augmented MCL (Thrun et al., Probabilistic Robotics 8.3.5).
+
+    Each keyframe's sightings (the landmark observations a stage adds, as the ``objects``
+    source does) give the share of the cloud's weight that matched them to a landmark (within
+    the association or landmark gate; the mean over the sightings; clutter matches nothing
+    wherever the cloud is, a sighting of the map matches nothing where it is not); a fast and a
+    slow exponential average of it (``alpha_fast``, ``alpha_slow`` per keyframe with
+    sightings) are compared from the ``warmup`` th such keyframe on, and when the fast one
+    falls below ``ratio`` x the slow one the sightings no longer fit where the cloud is
+    (augmented MCL's w_fast / w_slow, with this share as the likelihood: the filter's
+    likelihood of an unmatched sighting is a constant floor, which barely moves an average
+    of the likelihoods): at the next keyframe ``share`` of the particles (drawn with the
+    context's generator) are re-spread by sensor resetting: each moved to where one of the
+    lost keyframe's sightings (drawn) falls on one of the map's objects (drawn), its heading
+    kept (the gyro and gravity hold it through a lift), its map landmarks reset to the map,
+    its weight the mean; the next sightings tell the right pairs from the wrong. The slow
+    average is held while the cloud is lost; a warning names the keyframe where that starts
+    and where the sightings match again.
+    """
+
+    enabled: bool = False
+    alpha_fast: float = Field(0.3, gt=0, le=1)
+    alpha_slow: float = Field(0.02, gt=0, le=1)
+    ratio: float = Field(0.3, gt=0, lt=1)
+    warmup: int = Field(10, ge=1, le=10_000)
+    share: float = Field(0.3, gt=0, le=1)
+
+
 class ParticleFilterConfig(BackendConfigBase):
     """Rao-Blackwellised particle filter (FastSLAM) on the hull chart; see
     ``hullslam.backend.particle_filter`` for the model.
@@ -284,13 +314,21 @@ class ParticleFilterConfig(BackendConfigBase):
     "known" uses the observations' landmark ids;
     "maximum_likelihood" ignores them, each particle picks its most likely landmark (its own
     and the a-priori map's) or makes a new one when none lies within ``association_gate_chi2_pct``
-    (%). new_landmarks: false matches only the a-priori map (relocalisation), an observation
-    that matches none weighs nothing. use_map: the point objects of the a-priori map (at most
-    ``map_max_size_m`` long and wide) are landmarks from the start, at their chart position
-    with ``map_sigma_m`` per axis. landmark_gate_chi2_pct: a known-association observation
-    beyond it is an outlier for that particle: weighed at the gate, not used. loop_closure_cauchy:
-    the Cauchy kernel's threshold (sigmas) of a loop closure's weight. fallback_sigma_*: a
-    keyframe without usable odometry spreads the cloud by these (and a warning names it).
+    (%). new_landmarks: false matches only the a-priori map (relocalisation); an observation
+    that matches none is clutter, uniform over ``clutter_extent_rad_m`` of bearing x range
+    (the sonar's field: its fov in rad times its range span in m; the default 130 deg x 6.6 m,
+    the BlueView's fan out to the detector's 7 m), so a particle that explains a sighting by
+    the map outweighs one that cannot by the ratio of the two densities (the likelihood of a
+    match at the association gate, the floor of mapping filters, left a hole sighting's match
+    only ~1.3 nats above no match: the cloud took ~10 m to narrow). use_map: the point objects
+    of the a-priori map (at most ``map_max_size_m`` long and wide) are landmarks from the
+    start, at their chart position with ``map_sigma_m`` per axis. landmark_gate_chi2_pct: a
+    known-association observation beyond it is an outlier for that particle: weighed at the
+    gate, not used. loop_closure_cauchy: the Cauchy kernel's threshold (sigmas) of a loop
+    closure's weight. fallback_sigma_*: a keyframe without usable odometry spreads the cloud
+    by these (and a warning names it).
+    relocalise: noticing a kidnapping and re-spreading particles over the map
+    (``RelocaliseConfig``; off by default).
     """
 
     name: Literal["particle_filter"] = "particle_filter"
@@ -302,6 +340,7 @@ class ParticleFilterConfig(BackendConfigBase):
     data_association: Literal["known", "maximum_likelihood"] = "known"
     association_gate_chi2_pct: float = Field(99.0, gt=0, lt=100)
     new_landmarks: bool = True
+    clutter_extent_rad_m: float = Field(15.0, gt=0, le=1e4)
     use_map: bool = True
     map_max_size_m: float = Field(2.0, gt=0, le=100)
     map_sigma_m: float = Field(0.05, gt=0, le=100)
@@ -312,6 +351,7 @@ class ParticleFilterConfig(BackendConfigBase):
     imu: FilterImuConfig = FilterImuConfig()
     depth_bias: DepthBiasConfig = DepthBiasConfig()
     wheel_scale: WheelScaleConfig = WheelScaleConfig()  # per particle, for the "wheels"
+    relocalise: RelocaliseConfig = RelocaliseConfig()
 
     def named_sources(self) -> dict[str, list[str]]:
         return {"robust_sources": list(self.robust_sources)}

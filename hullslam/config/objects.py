@@ -6,6 +6,8 @@ config works at any image size. Ratios are of a local mean intensity to the back
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from hullslam.config.base import StrictModel
@@ -189,6 +191,12 @@ class ObjectsConfig(StrictModel):
     loop_closure: LoopClosureConfig = LoopClosureConfig()
     wrong_candidate_share: float = Field(0.0, ge=0, le=1)
     seed: int = Field(0, ge=0)
+    # Which detections become landmark observations: ``associated`` (the accepted, jointly
+    # consistent associations with confirmed map objects) or ``all`` (those, and every other
+    # point detection under an id of its own, for a back-end that associates sightings
+    # itself: the particle filter with data_association maximum_likelihood, which keeps
+    # the hypotheses a single gated estimate cannot: relocalisation on the a-priori map).
+    sightings: Literal["associated", "all"] = "associated"
     # Truth labels (loop_candidates.csv ``truth_same``, with the recording's ground truth):
     # a detection is on an a-priori object when its true chart point lies this close to the
     # object's rectangle, and two sightings are of the same thing when their true plate

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Annotated, ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from hullslam.config.base import StrictModel
 from hullslam.geometry.sonar import SonarGeometry
@@ -358,12 +358,31 @@ class EncoderFailureConfig(WindowConfig):
     mode: Literal["stuck", "zero", "dropout"]
 
 
+class KidnapConfig(StrictModel):
+    """The robot lifted at ``t_s`` and put down (ds_m, dg_m) further along the chart, same
+    heading (a diver moving it, a magnet letting go and catching again): from then on it is
+    there and goes on with its mission from there (the rest of the path moved with it).
+    """
+
+    t_s: float = Field(gt=0)
+    ds_m: float = Field(0.0, ge=-1000, le=1000)
+    dg_m: float = Field(0.0, ge=-100, le=100)
+
+    @model_validator(mode="after")
+    def _moves(self) -> KidnapConfig:
+        if self.ds_m == 0.0 and self.dg_m == 0.0:
+            raise ValueError("a kidnap moves the robot: give ds_m or dg_m")
+        return self
+
+
 class EventsConfig(StrictModel):
     """What happens during the mission: slip, and sensor faults in time windows.
 
     sonar_blind: the sonar sees no hull (only its noise floor and speckle: aerated water, the
     head knocked out of its tilt); imu_dropouts: no IMU samples; depth_stuck: the depth
-    sensor repeats its last reading.
+    sensor repeats its last reading. kidnap: the robot moved elsewhere mid-mission
+    (``KidnapConfig``, in time order); the wheels and the IMU feel nothing of the lift (they
+    are simulated from the path as driven), the depth sensor and the sonar see where it is.
     """
 
     slip: list[SlipWindowConfig] = []
@@ -371,6 +390,15 @@ class EventsConfig(StrictModel):
     sonar_blind: list[WindowConfig] = []
     imu_dropouts: list[WindowConfig] = []
     depth_stuck: list[WindowConfig] = []
+    kidnap: list[KidnapConfig] = []
+
+    @field_validator("kidnap")
+    @classmethod
+    def _in_order(cls, kidnaps: list[KidnapConfig]) -> list[KidnapConfig]:
+        times = [k.t_s for k in kidnaps]
+        if times != sorted(set(times)):
+            raise ValueError(f"kidnap: times {times} must increase")
+        return kidnaps
 
 
 # --- realism -------------------------------------------------------------------------------

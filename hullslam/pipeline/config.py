@@ -38,6 +38,7 @@ union (``hullslam.backend.BACKENDS``), so a plug-in is configured like a built-i
 from __future__ import annotations
 
 import functools
+import math
 import operator
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -74,6 +75,28 @@ class GraphNoiseConfig(StrictModel):
 GRAPH_FILES = ("victoria_park.txt", "T1_city10000_04.txt", "w10000.graph")
 
 
+class StartPriorConfig(StrictModel):
+    """What is known of the start pose (the first keyframe's PosePrior), per chart axis.
+
+    By default the start is known (the first ground-truth pose, 1 mm and 1 mrad). A coarse
+    start says where the robot is believed to be and how well: ``s_m``, ``g_m``,
+    ``heading_deg`` the believed chart position and heading (null: the true start's; on a
+    plate recording without hull.yaml s, g are the plate's x, y), ``sigma_s_m``,
+    ``sigma_g_m``, ``sigma_heading_deg`` its 1-sigma uncertainty along them (the prior's
+    covariance, in the body frame as every PosePrior's). "Somewhere along a 20 m lane at a
+    known depth": ``{s_m: CENTRE, sigma_s_m: 6}``. Out of the surface (tilt, height) it stays
+    the known start's. Only the back-ends get it; the front-ends' chains start at the truth
+    (their constraints are relative).
+    """
+
+    s_m: float | None = None
+    g_m: float | None = None
+    heading_deg: float | None = Field(None, ge=-360, le=360)
+    sigma_s_m: float = Field(1e-3, gt=0, le=1e4)
+    sigma_g_m: float = Field(1e-3, gt=0, le=1e4)
+    sigma_heading_deg: float = Field(math.degrees(1e-3), gt=0, le=360)
+
+
 class DatasetConfig(StrictModel):
     """Exactly one of a recording folder, a scenario YAML to simulate, or a GTSAM example file.
 
@@ -89,6 +112,9 @@ class DatasetConfig(StrictModel):
     is pose k of the file (its time in the run folder is k), and the run is compared with
     gtsam's batch optimisation of the same constraints (``hullslam.pipeline.graph``).
     ``poses``: its first N poses only; ``noise``: the constraints' noise (Victoria Park).
+
+    ``start``: what the back-ends are told of the start pose (``StartPriorConfig``; a coarse start
+    for relocalisation); a gtsam file's first pose keeps its own prior.
     """
 
     recording: Path | None = None
@@ -98,6 +124,7 @@ class DatasetConfig(StrictModel):
     noise: GraphNoiseConfig = GraphNoiseConfig()
     overrides: tuple[str, ...] = ()
     stream: bool = False
+    start: StartPriorConfig = StartPriorConfig()
 
     @model_validator(mode="after")
     def _exactly_one(self) -> DatasetConfig:
@@ -114,6 +141,9 @@ class DatasetConfig(StrictModel):
         if self.gtsam is None and (self.poses is not None or
                                    self.noise != GraphNoiseConfig()):
             raise ValueError("poses and noise are for a 'gtsam' example file")
+        if self.gtsam is not None and self.start != StartPriorConfig():
+            raise ValueError("start: a gtsam example file's first pose has the file's prior; "
+                             "start is for recordings and scenarios")
         if self.gtsam not in (None, "victoria_park.txt") and self.noise != GraphNoiseConfig():
             raise ValueError(f"noise: {self.gtsam} is a pose graph; noise changes Victoria "
                              "Park's sightings and odometry")
@@ -213,11 +243,16 @@ class EvaluationConfig(StrictModel):
     covariance at the end of the run against the truth (diagnostics.csv column ``nees``,
     metrics ``nees_*``; one marginal per keyframe, which costs iSAM2 a few ms each). A back-end
     that reports its poses as filtered when added (the particle filter) gets ``nees_filtered``
-    whenever there is a truth.
+    whenever there is a truth. online: the newest keyframe's pose as each back-end held it
+    right after that keyframe (its add and its stages' extend), written as
+    trajectory_online.tum: what the robot knew then, where trajectory_est.tum is the end's
+    smoothed hindsight (a relocalisation's convergence is read from it); it costs an
+    ``estimate()`` per keyframe.
     """
 
     alignments: tuple[Literal["se2", "se3"], ...] = ()
     nees: bool = False
+    online: bool = False
     rpe_segment_m: float = Field(1.0, gt=0, le=1000)
     ebu_at_m: tuple[float, ...] = ()
 

@@ -7,7 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hullslam import HullSlamError
 from hullslam.backend import BackendContext
+from hullslam.backend.chart import HullChart, PlaneChart
 from hullslam.config.base import load_config
 from hullslam.config.schema import RobotConfig, ScenarioConfig, SensorsConfig
 from hullslam.constraints import PosePrior
@@ -17,13 +19,14 @@ from hullslam.geometry import se3
 from hullslam.hull.surface import Hull
 from hullslam.io.recording import Recording, RobotFile, open_recording
 from hullslam.io.run import RunWriter
-from hullslam.pipeline.config import DatasetConfig, SourcesConfig
+from hullslam.pipeline.config import DatasetConfig, SourcesConfig, StartPriorConfig
 from hullslam.pipeline.frames import plate_to_ship
 from hullslam.sim.scenario import simulate_recording, streamed_recording
 from hullslam.trajectory import Trajectory, planar_quat
 
 # The known start pose (first ground-truth pose): 1 mm and 1 mrad, 1 sigma.
 START_SIGMAS = np.array([1e-3] * 3 + [1e-3] * 3)
+PLANAR = [3, 4, 2]  # (x, y, yaw) in the Pose3 tangent order (rx, ry, rz, tx, ty, tz)
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,7 @@ class Dataset:
     its calibration (the recording's robot.yaml, else the schema defaults with a note).
     depth_lever_b: the depth sensor in the body frame (3,) m. seed: of a simulated dataset.
     where: what run.json names as the recording. notes: one line per assumption made.
+    start: what the back-ends are told of the start pose (``start_prior``).
     """
 
     recording: Recording
@@ -43,6 +47,7 @@ class Dataset:
     seed: int | None
     where: str
     notes: tuple[str, ...]
+    start: StartPriorConfig = StartPriorConfig()
 
     @property
     def hull(self) -> Hull | None:
@@ -57,14 +62,36 @@ class Dataset:
         return frozenset(k for k, present in parts.items() if present)
 
     def start_prior(self, t0_s: float) -> PosePrior:
-        """The known start pose at time t0_s (the first keyframe) in the world frame: the
-        first ground-truth pose, else the origin of the plate."""
+        """The start pose at time t0_s (the first keyframe) in the world frame as the
+        back-ends get it: the first ground-truth pose (else the origin of the plate), moved
+        in the chart to ``start``'s believed position and heading, with its sigmas per chart
+        axis (body-frame covariance; out of the surface the known start's)."""
         rec, hull = self.recording, self.hull
         plate0 = (rec.groundtruth.at(np.array([t0_s])) if rec.groundtruth is not None else
                   Trajectory(np.array([t0_s]), np.zeros((1, 3)), planar_quat(np.zeros(1))))
         wTb0 = (plate_to_ship(rec.hull, hull, plate0)[0] if hull is not None else
                 se3.from_quat(plate0.position, plate0.quat)[0])
-        return PosePrior(0, wTb0, np.diag(START_SIGMAS ** 2))
+        st = self.start
+        if st == StartPriorConfig():  # the known start, as it always was (bit for bit)
+            return PosePrior(0, wTb0, np.diag(START_SIGMAS ** 2))
+        chart = HullChart(hull) if hull is not None else PlaneChart.through(wTb0)
+        x0 = chart.project(wTb0[:3, :3], wTb0[:3, 3])
+        x = np.array([x0[0] if st.s_m is None else st.s_m,
+                      x0[1] if st.g_m is None else st.g_m,
+                      x0[2] if st.heading_deg is None else np.deg2rad(st.heading_deg)])
+        (s_lo, s_hi), (g_lo, g_hi) = chart.bounds
+        if not (s_lo <= x[0] <= s_hi and g_lo <= x[1] <= g_hi):
+            raise HullSlamError(f"dataset.start: (s_m, g_m) = ({x[0]:g}, {x[1]:g}) is off the "
+                                f"hull's chart (s {s_lo:g}..{s_hi:g} m, g {g_lo:g}..{g_hi:g} m)")
+        lifted0, lifted = se3.pose(*chart.lift(x0)), se3.pose(*chart.lift(x))
+        wTb = lifted @ se3.inverse(lifted0) @ wTb0  # the truth's tilt and height kept
+        # Chart (ds, dg, dpsi) = A (x, y, yaw) of the body: the chart axes' sigmas in the body.
+        c, s = np.cos(x[2]), np.sin(x[2])
+        A = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        chart_cov = np.diag([st.sigma_s_m, st.sigma_g_m, np.deg2rad(st.sigma_heading_deg)]) ** 2
+        cov = np.diag(START_SIGMAS ** 2)
+        cov[np.ix_(PLANAR, PLANAR)] = A.T @ chart_cov @ A
+        return PosePrior(0, wTb, cov)
 
     def frontend_context(self, sources: SourcesConfig) -> FrontendContext:
         rec = self.recording
@@ -117,5 +144,5 @@ def open_dataset(dataset: DatasetConfig, sources: SourcesConfig, seed: int | Non
                      "(set sources.depth_lever_m)")
     lever_b = np.array(lever if lever is not None else (d.lever_x_m, d.lever_y_m, d.lever_z_m))
     return Dataset(rec, calibration.robot(), calibration.sensors, lever_b, scenario_seed,
-                   where, tuple(notes))
+                   where, tuple(notes), dataset.start)
 

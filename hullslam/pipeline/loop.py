@@ -115,7 +115,8 @@ class _View:
 class BackendRun:
     """One back-end in the loop: the front-ends whose constraints it takes (names, in stream
     order), its per-back-end stages, and what the loop measured: each keyframe's update time
-    (the back-end's add and extend, ms) and each stage's own time (s)."""
+    (the back-end's add and extend, ms), each stage's own time (s) and, when ``online`` is a
+    list, the newest pose (4, 4) after each keyframe's add and extend."""
 
     label: str
     backend: Backend
@@ -123,6 +124,7 @@ class BackendRun:
     stages: dict[str, Frontend] = field(default_factory=dict)
     update_ms: list[float] = field(default_factory=list)
     stage_s: dict[str, float] = field(default_factory=dict)
+    online: list[np.ndarray] | None = None
 
     def timed(self, name: str, call: Callable, *args):
         t0 = time.perf_counter()
@@ -159,6 +161,8 @@ def run_backends(events: Iterable[KeyframeEvent], runs: Sequence[BackendRun],
                     run.backend.extend(more)
                     update += time.perf_counter() - t0
             run.update_ms.append(1e3 * update)
+            if run.online is not None:
+                run.online.append(run.backend.estimate().wTb[-1])
         n += 1
     if n < 2:
         raise HullSlamError(f"{n} keyframe(s); a run needs at least two")

@@ -118,14 +118,17 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
                       summaries: Sequence[FrontendSummary], update_ms: np.ndarray,
                       dataset: Dataset, saved: ExperimentConfig, title: str,
                       notes: Sequence[str], timings_s: dict[str, float],
-                      faults: Sequence[SensorFault] = ()) -> BackendResult:
+                      faults: Sequence[SensorFault] = (),
+                      online: np.ndarray | None = None) -> BackendResult:
     """Evaluate a finished back-end in the plate frame and write its run folder.
 
     used: the sources it took (for run.json and the report); summaries: what those front-ends
     report (metrics, tables such as registrations.csv, event times); update_ms: its update
     time per keyframe; saved: its config.yaml; timings_s: the stages' times for run.json, to
     which the evaluation's is added; faults: the mission's sensor faults (``mission_faults``),
-    for run.json's ``sensor_faults``, the report's notes and the summary line.
+    for run.json's ``sensor_faults``, the report's notes and the summary line; online:
+    the newest pose after each keyframe (K, 4, 4), world frame (``evaluation.online``), for
+    trajectory_online.tum.
     """
     t0 = time.perf_counter()
     est = backend.estimate()
@@ -162,6 +165,9 @@ def write_backend_run(run: RunWriter, label: str, backend: Backend, used: tuple[
 
     run.path("config.yaml").write_text(dump_yaml(saved))
     write_tum(run.path("trajectory_est.tum"), est_plate)
+    if online is not None:
+        write_tum(run.path("trajectory_online.tum"),
+                  in_plate(Estimate(est.keys, est.t_s, online, {})))
     for name, other in diagnostics.estimates.items():
         write_tum(run.path(f"trajectory_{name}.tum"), in_plate(other))
     if est.landmarks:

@@ -101,7 +101,8 @@ def _backend_run(member: src.Member, sources: tuple[str, ...], dataset: Dataset,
     stages = {n: _frontend(n, member.config, dataset) for n in sources
               if FRONTENDS[n].per_backend}
     return BackendRun(member.label, make_backend(bcfg, dataset.backend_context(rng)),
-                      tuple(n for n in sources if not FRONTENDS[n].per_backend), stages)
+                      tuple(n for n in sources if not FRONTENDS[n].per_backend), stages,
+                      online=[] if member.config.evaluation.online else None)
 
 
 def run_experiment(config: ExperimentConfig, out: Path | str,
@@ -214,7 +215,7 @@ def _write(run: RunWriter, member: src.Member, r: BackendRun, taken: tuple[str, 
                              [summaries[n] for n in taken if n in summaries] +
                              [s.summary() for s in r.stages.values()],
                              np.asarray(r.update_ms), dataset, saved, title, notes, own_timings,
-                             faults)
+                             faults, None if r.online is None else np.asarray(r.online))
 
 
 def run_odometry(recording: Path | str, out: Path | str, config: FrontendConfig,

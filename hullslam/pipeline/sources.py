@@ -82,6 +82,14 @@ def requested_sources(config: ExperimentConfig) -> tuple[dict[str, bool | None],
                 raise HullSlamError(f"sources.{name}: true contradicts frontend."
                                     f"{FRONTENDS[name].config_key}.enabled: false")
             out[name] = False
+    if out.get("objects") is not False or out.get("loop_closure") is not False:
+        association = getattr(config.backend, "data_association", "known")
+        if config.frontend.objects.sightings == "all" and association == "known":
+            raise HullSlamError(
+                "frontend.objects.sightings: 'all' sends unassociated sightings, which the "
+                f"'{config.backend.name}' back-end (associating by id) would each make a "
+                "landmark of its own; use it with a back-end that associates them itself "
+                "(particle_filter with data_association: maximum_likelihood)")
     produced = {PosePrior}
     for name in [*(n for n, on in out.items() if on is not False), *own]:
         produced |= FRONTENDS[name].produces

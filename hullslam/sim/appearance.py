@@ -10,6 +10,7 @@ growth, 0 for openings); height is the protrusion along the outward hull normal 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,10 +146,11 @@ class CleanRaster:
     The path (robot centre) is resampled at the raster resolution and a disk of the clean width
     is painted at each point with its time, keeping the minimum, so a revisited cell keeps the
     time of its first cleaning. Built once; the look-up is an index computation and a gather.
+    jumps: the segments (i: from sample i to i + 1) the robot did not drive (a kidnap's lift).
     """
 
     def __init__(self, t_s: np.ndarray, s_m: np.ndarray, g_m: np.ndarray, width_m: float,
-                 resolution_m: float = CLEAN_RASTER_M) -> None:
+                 resolution_m: float = CLEAN_RASTER_M, jumps: Sequence[int] = ()) -> None:
         t, s, g = (np.asarray(a, dtype=float).ravel() for a in (t_s, s_m, g_m))
         if not (t.shape == s.shape == g.shape) or t.size == 0:
             raise HullSlamError("cleaning path: t_s, s_m and g_m must be equal-length, non-empty")
@@ -156,9 +158,11 @@ class CleanRaster:
             raise HullSlamError("cleaning path: times must be finite and non-decreasing")
         self.res = resolution_m
         radius = 0.5 * width_m
-        # Resample so consecutive points are at most one cell apart.
+        # Resample so consecutive points are at most one cell apart; the jumps are not driven,
+        # so not cleaned (only their ends).
         step = np.hypot(np.diff(s), np.diff(g))
         n_sub = np.maximum(np.ceil(step / resolution_m).astype(int), 1)
+        n_sub[np.asarray(jumps, dtype=int)] = 1
         cum = np.concatenate([[0], np.cumsum(n_sub)])
         u = np.arange(cum[-1] + 1, dtype=float)
         seg = np.clip(np.searchsorted(cum, u, side="right") - 1, 0, max(len(step) - 1, 0))
@@ -206,12 +210,13 @@ class Appearance:
             (``hullslam.sim.objects.build_objects``).
         path: the robot's path (t_s, s_m, g_m) arrays (robot centre, chart m); the area within
             ``clean_width_m / 2`` of it is cleaned from the time the robot passes. None: never.
+        jumps: the path's segments it did not drive (``CleanRaster``).
         rng: draws the noise seeds once (the appearance itself has no randomness afterwards).
     """
 
     def __init__(self, world: WorldConfig, hull: Hull, objects: list[HullObject],
                  path: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+                 rng: np.random.Generator | None = None, jumps: Sequence[int] = ()) -> None:
         rng = rng if rng is not None else np.random.default_rng(0)
         self.world = world
         self.hull = hull
@@ -223,7 +228,7 @@ class Appearance:
         self.cleaned_factor = f.cleaned_factor
         self._seeds = [int(x) for x in rng.integers(0, 2**31 - 1, size=4)]
         self._areas = [(a.s_min_m, a.s_max_m, a.g_min_m, a.g_max_m, a.level) for a in f.areas]
-        self.clean = (CleanRaster(*path, width_m=f.clean_width_m)
+        self.clean = (CleanRaster(*path, width_m=f.clean_width_m, jumps=jumps)
                       if path is not None and f.clean_width_m > 0 else None)
 
     # --- smooth parts (cheap to evaluate on a coarse grid and interpolate) --------------------

@@ -121,6 +121,7 @@ def simulate_mission(config: ScenarioConfig,
     truth = realize(config, rngs)
     hull = truth.config.hull.build()
     motion = simulate_motion(truth.config, rngs["motion"], truth.skid, rngs["wheel_realism"])
+    placed = kidnapped(motion, truth.config, hull)  # where it is; ``motion``: as driven
     realism = config.realism
     contact = (body_contact(motion, truth, rngs["body"])
                if any(realism.on(p) for p in ("wheels", "body", "hull")) else None)
@@ -141,12 +142,43 @@ def simulate_mission(config: ScenarioConfig,
     imu = without_windows(simulate_imu(motion, hull, truth.config, rngs["imu"], body),
                           events.imu_dropouts)
     offset = depth_offset(truth.config, rngs["depth"])
-    depth = simulate_depth(motion, hull, truth.config, rngs["depth"], body, offset)
+    depth = simulate_depth(placed, hull, truth.config, rngs["depth"], body, offset)
     depth = with_stuck(DepthSeries(depth.t, depth.depth + depth_errors(
         depth.t, depth.depth, config, rngs["depth_realism"])), events.depth_stuck)
     ping_t, frame_t = frame_times(float(motion.t[-1]), truth, rngs["timing"])
-    return SimulatedMission(config, truth, hull, truth.objects, motion, wheels, failures, imu,
+    return SimulatedMission(config, truth, hull, truth.objects, placed, wheels, failures, imu,
                             depth, frame_t, ping_t, creep, offset, body)
+
+
+def kidnapped(motion: MotionTruth, config: ScenarioConfig, hull: Hull) -> MotionTruth:
+    """The motion where the robot is: from each kidnap of ``events.kidnap`` on (its first
+    motion sample at or after ``t_s``), the path as driven moved by that kidnap's (ds, dg)
+    and every earlier one's. The wheels and the IMU are simulated from the path as driven,
+    so the new place must hold the robot as the old one did: the same hull section (its
+    frame) all along the moved path, else HullSlamError names the kidnap."""
+    kidnaps = config.events.kidnap
+    if not kidnaps:
+        return motion
+    if config.realism.on("body") or config.realism.on("hull"):
+        raise HullSlamError("events.kidnap: not simulated with the realism parts 'body' or "
+                            "'hull' (the wheels' contact heights follow the path as driven)")
+    ds, dg = np.zeros(len(motion)), np.zeros(len(motion))
+    for i, k in enumerate(kidnaps):
+        after = motion.t >= k.t_s
+        if not after.any():
+            raise HullSlamError(f"events.kidnap[{i}]: t_s {k.t_s:g} s is after the mission's "
+                                f"end ({motion.t[-1]:.1f} s)")
+        ds[after] += k.ds_m
+        dg[after] += k.dg_m
+        moved = after & (dg != 0.0)
+        if moved.any() and not np.allclose(hull.frame(motion.s[moved], motion.g[moved]),
+                                           hull.frame(motion.s[moved] + ds[moved],
+                                                      motion.g[moved] + dg[moved]),
+                                           atol=1e-9):
+            raise HullSlamError(f"events.kidnap[{i}]: dg_m {k.dg_m:g} moves the path onto "
+                                "another part of the hull section (the IMU, simulated from "
+                                "the path as driven, would not feel the new attitude)")
+    return replace(motion, s=motion.s + ds, g=motion.g + dg)
 
 
 def sonar_renderer(mission: SimulatedMission, appearance: Appearance,
@@ -223,9 +255,11 @@ def _identity(iterable: Iterable, total: int, label: str) -> Iterable:
 def _renderer(mission: SimulatedMission, rngs: dict[str, np.random.Generator]
               ) -> SonarRenderer:
     """The mission's sonar renderer with its world appearance (streams "world", "sonar")."""
+    motion = mission.motion
+    lifts = [k.t_s for k in mission.truth.config.events.kidnap]  # not driven, not cleaned
     appearance = Appearance(mission.config.world, mission.hull, mission.objects,
-                            path=(mission.motion.t, mission.motion.s, mission.motion.g),
-                            rng=rngs["world"])
+                            path=(motion.t, motion.s, motion.g), rng=rngs["world"],
+                            jumps=np.searchsorted(motion.t, lifts) - 1)
     return sonar_renderer(mission, appearance, rngs["sonar"])
 
 

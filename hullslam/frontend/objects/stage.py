@@ -280,7 +280,9 @@ class _ObjectStage(ABC):
     def landmark_constraints(self, key: int, dets: tuple[Detection, ...], assoc: Association
                              ) -> list[Constraint]:
         """An observation per accepted association with a confirmed object; an a-priori
-        object's first comes with its LandmarkPrior (the map's position and sigma)."""
+        object's first comes with its LandmarkPrior (the map's position and sigma). With
+        ``sightings: all`` every other point detection too, as "sighting_KEY_I" (an id no
+        map holds: the back-end's own association places it)."""
         out: list[Constraint] = []
         sigma2 = self.config.association.map_sigma_m ** 2
         for n in sorted(assoc.accepted):
@@ -291,6 +293,11 @@ class _ObjectStage(ABC):
                 out.append(LandmarkPrior(obj.id, obj.w_p, sigma2 * np.eye(3)))
             if obj.confirmed:
                 out.append(self.observation(key, obj, dets[p.i]))
+        if self.config.sightings == "all":  # the back-end associates the rest itself
+            matched = {assoc.pairs[n].i for n in assoc.accepted}
+            out.extend(self.observation(key, MapObject(f"sighting_{key}_{i}", d.type), d)
+                       for i, d in enumerate(dets)
+                       if i not in matched and d.type != "bilge_keel")
         return out
 
     def summary(self) -> FrontendSummary:

@@ -1,0 +1,15 @@
+# Relocalisation with iSAM2 (experiments/relocalisation/README.md): the same coarse start as
+# pf.yaml (the prior's mean at s = 145 m, 6 m 1-sigma along the lane), the same detector and
+# a-priori map; the graph takes the object stage's gated, jointly consistent associations
+# (the only ones a single estimate can make).
+#   hullslam run experiments/relocalisation/isam2.yaml --out RUN --set "dataset.overrides=[mission.start.s_m=140]"
+name: relocalisation_isam2
+dataset:
+  scenario: ../../configs/scenarios/objects_relocalisation.yaml
+  stream: true
+  start: {s_m: 145.0, sigma_s_m: 6.0, sigma_g_m: 0.05, sigma_heading_deg: 1.0}
+frontend:
+  sonar_odometry: {n_f: 1}
+sources: {sonar: true, wheels: true, imu: true, depth: true, hull_surface: true, objects: true}
+backend: {name: isam2}
+evaluation: {online: true}
