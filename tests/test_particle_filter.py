@@ -314,11 +314,12 @@ def test_a_kidnapped_filter_notices_and_finds_itself_again(relocalise):
     """Known start (x = 10 m), lifted 12 m further along the lane at keyframe 24 (12 m of
     travel), the odometry of the drive only; the sightings come as the objects stage sends
     them (extend). With ``relocalise`` the share of the weight matching the sightings drops
-    from 0.7-1.0 to 0 at the lift; its fast average (0.3 per keyframe with sightings) falls
-    under 0.3 x the slow one at the 5th keyframe with sightings after it (32; 27-30 see
-    nothing): a warning there, 300 particles (30 %) reset onto sighting-object pairs at 33 and
-    34, a second warning when the sightings match again, and within 0.3 m for good from
-    keyframe 34 (5 m after the lift). Without it the error stays the lift's 12 m."""
+    from 0.7-1.0 to 0 at the lift; its fast average (0.1 per keyframe with sightings) falls
+    under 0.2 x the slow one at the 19th keyframe with sightings after it (46; 27-30 see
+    nothing): a warning there, 300 particles (30 %) reset onto sighting-object pairs at 47 and
+    50, a second warning when the sightings match again, and within 0.3 m for good from
+    keyframe 56 (16 m after the lift; the weighted mean crosses between the two groups for
+    a few keyframes). Without it the error stays the lift's 12 m."""
     wTb, objects, per_key, _ = lane_scene(10.0, 3, x_sigma_m=0.01, kidnap=(24, 12.0))
     pf = make_backend(ParticleFilterConfig(
         particles=1000, data_association="maximum_likelihood", new_landmarks=False,
@@ -334,11 +335,11 @@ def test_a_kidnapped_filter_notices_and_finds_itself_again(relocalise):
         assert warnings == []
         assert np.all(np.abs(err[24:] - 12.0) < 0.5)
         return
-    assert warnings[0][0] == 32 and "lost" in warnings[0][1]
+    assert warnings[0][0] == 46 and "lost" in warnings[0][1]
     assert len(warnings) == 2 and "match the map again" in warnings[1][1]
-    assert next(k for k in range(len(err)) if np.all(err[k:] < 0.3)) == 34
+    assert next(k for k in range(len(err)) if np.all(err[k:] < 0.3)) == 56
     respread = pf.diagnostics().per_keyframe["respread"]
-    assert np.flatnonzero(respread).tolist() == [33, 34] and respread[33] == 300
+    assert np.flatnonzero(respread).tolist() == [47, 50] and respread[47] == 300
 
 
 def test_gravity_without_a_hull_is_switched_off_with_a_note(tmp_path, tiny_recording):

@@ -268,15 +268,17 @@ def main() -> None:
     ap.add_argument("--starts", type=float, nargs="+", default=list(STARTS))
     ap.add_argument("--kidnap", type=float, nargs="*", default=[],
                     help="kidnappings as T_S DS_M pairs (start at s 145 m, 40 m lane)")
+    ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
     args = ap.parse_args()
     if len(args.kidnap) % 2:
         ap.error("--kidnap takes T_S DS_M pairs")
     t0 = time.perf_counter()
-    cases = [Case(b, seed, s) for seed in args.seeds for s in args.starts for b in BACKENDS]
+    cases = [Case(b, seed, s) for seed in args.seeds for s in args.starts
+             for b in args.backends]
     cases += [Case(b, seed, GUESS_S_M, t, ds) for seed in args.seeds
               for t, ds in zip(args.kidnap[::2], args.kidnap[1::2], strict=True)
-              for b in BACKENDS]
+              for b in args.backends]
     args.work.mkdir(parents=True, exist_ok=True)
     outcomes = [outcome(c, run(args.work, c)) for c in cases]
     figure(outcomes, HERE / "figures" / "relocalisation.png")

@@ -292,10 +292,13 @@ class RelocaliseConfig(StrictModel):
     """
 
     enabled: bool = False
-    alpha_fast: float = Field(0.3, gt=0, le=1)
-    alpha_slow: float = Field(0.02, gt=0, le=1)
-    ratio: float = Field(0.3, gt=0, lt=1)
-    warmup: int = Field(10, ge=1, le=10_000)
+    # Set on experiments/relocalisation's fit runs (seed 1): a real but unmapped feature (a
+    # weld crossing the detector takes for a hole) seen over 4-8 keyframes with sightings
+    # must not look lost; a kidnap is noticed after ~18 (2-3 m at 0.25 m/s and 2 Hz).
+    alpha_fast: float = Field(0.1, gt=0, le=1)
+    alpha_slow: float = Field(0.01, gt=0, le=1)
+    ratio: float = Field(0.2, gt=0, lt=1)
+    warmup: int = Field(20, ge=1, le=10_000)
     share: float = Field(0.3, gt=0, le=1)
 
 
