@@ -269,16 +269,20 @@ def main() -> None:
     ap.add_argument("--kidnap", type=float, nargs="*", default=[],
                     help="kidnappings as T_S DS_M pairs (start at s 145 m, 40 m lane)")
     ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))
+    ap.add_argument("--isam2-seeds", type=int, nargs="+", default=None,
+                    help="iSAM2 on these of the seeds only (default: all; it takes ~2x the "
+                         "filter's time with the object stage)")
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
     args = ap.parse_args()
     if len(args.kidnap) % 2:
         ap.error("--kidnap takes T_S DS_M pairs")
     t0 = time.perf_counter()
-    cases = [Case(b, seed, s) for seed in args.seeds for s in args.starts
-             for b in args.backends]
-    cases += [Case(b, seed, GUESS_S_M, t, ds) for seed in args.seeds
-              for t, ds in zip(args.kidnap[::2], args.kidnap[1::2], strict=True)
-              for b in args.backends]
+    isam2_seeds = set(args.seeds if args.isam2_seeds is None else args.isam2_seeds)
+    runs = [(b, seed) for seed in args.seeds for b in args.backends
+            if b != "isam2" or seed in isam2_seeds]
+    cases = [Case(b, seed, s) for b, seed in runs for s in args.starts]
+    cases += [Case(b, seed, GUESS_S_M, t, ds) for b, seed in runs
+              for t, ds in zip(args.kidnap[::2], args.kidnap[1::2], strict=True)]
     args.work.mkdir(parents=True, exist_ok=True)
     outcomes = [outcome(c, run(args.work, c)) for c in cases]
     figure(outcomes, HERE / "figures" / "relocalisation.png")
