@@ -265,7 +265,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", type=Path, required=True, help="folder for the runs")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
-    ap.add_argument("--starts", type=float, nargs="+", default=list(STARTS))
+    ap.add_argument("--starts", type=float, nargs="*", default=list(STARTS))
     ap.add_argument("--kidnap", type=float, nargs="*", default=[],
                     help="kidnappings as T_S DS_M pairs (start at s 145 m, 40 m lane)")
     ap.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS))

@@ -1001,7 +1001,10 @@ class ParticleFilter:
                     self._grow(int(self.lm_count[rows].max()) + 1)
                     self._init_landmarks(c, x, R, t, rows, j[rows])
                     self.lm_count[rows] += 1
-                upd = np.flatnonzero(~new & inl)
+                upd = ~new & inl
+                if not self.config.new_landmarks:  # localisation: the map's objects stay put
+                    upd &= j >= len(self._objects)
+                upd = np.flatnonzero(upd)
                 self._ekf(c, upd, j[upd], R, t, J)
             steps = len(self._levels[level].steps) if level < len(self._levels) else 0
             self._associations.append(Association(key, c.landmark_id, level, steps, j.copy()))

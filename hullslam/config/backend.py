@@ -317,7 +317,10 @@ class ParticleFilterConfig(BackendConfigBase):
     "known" uses the observations' landmark ids;
     "maximum_likelihood" ignores them, each particle picks its most likely landmark (its own
     and the a-priori map's) or makes a new one when none lies within ``association_gate_chi2_pct``
-    (%). new_landmarks: false matches only the a-priori map (relocalisation); an observation
+    (%). new_landmarks: false matches only the a-priori map (relocalisation) and holds its
+    objects where the map puts them (localisation: the map's sigma is in each sighting's
+    innovation; updated from the particles' own sightings, the map was dragged along by the
+    cloud, 0.2 m of drift in 20 m on experiments/relocalisation's fit seed); an observation
     that matches none is clutter, uniform over ``clutter_extent_rad_m`` of bearing x range
     (the sonar's field: its fov in rad times its range span in m; the default 130 deg x 6.6 m,
     the BlueView's fan out to the detector's 7 m), so a particle that explains a sighting by
