@@ -10,8 +10,8 @@ dataset:
   start: {s_m: 145.0, sigma_s_m: 6.0, sigma_g_m: 0.05, sigma_heading_deg: 1.0}
 # The map's accuracy: 2 cm, 1 sigma (the simulator's map is exact; a general-arrangement
 # drawing's would go here), for the object stage's gate and priors and the filter's map.
-# (Fitted on seed 1: with the 5 cm default the filter's map landmarks, updated from its own
-# sightings, let the cloud drift 0.3 m along the lane in 20 m.)
+# (Set on seed 1 while the filter still updated the map's objects from its own sightings:
+# with the 5 cm default the cloud dragged them 0.3 m along the lane in 20 m.)
 frontend:
   sonar_odometry: {n_f: 1}
   objects: {association: {map_sigma_m: 0.02}}

@@ -29,6 +29,7 @@ import csv
 import datetime
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -155,6 +156,13 @@ def outcome(case: Case, folder: Path) -> Outcome:
                    first, [w if isinstance(w, str) else json.dumps(w) for w in warnings])
 
 
+def _relocalisation_warning(o: Outcome, warning: str) -> str:
+    """A filter's relocalisation warning in short: what, at which keyframe and time."""
+    key = int(re.search(r"keyframe (\d+)", warning).group(1))
+    what = "lost" if "lost" in warning else "matched again"
+    return f"{what} at keyframe {key} (t {o.t_s[key]:.1f} s)"
+
+
 def _fmt(c: tuple[float, float] | None) -> tuple[str, str]:
     return ("never", "never") if c is None else (f"{c[0]:.1f}", f"{c[1]:.1f}")
 
@@ -185,52 +193,69 @@ def figure(outcomes: list[Outcome], path: Path) -> None:
     plt.close(fig)
 
 
-def _commit() -> str:
+def _commit(ref: str = "HEAD") -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+        return subprocess.run(["git", "rev-parse", "--short", ref], cwd=HERE,
                               capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def _what_isam2_did(o: Outcome) -> str:
+    """One phrase: how iSAM2's run went (a raise, converged, or where it stayed)."""
+    if o.failure:
+        return f"raised: {o.failure}"
+    c = o.converged()
+    if c is not None:
+        return (f"converged: its first accepted map association {o.first_map_match}"
+                if o.first_map_match else "converged")
+    match = o.first_map_match or "none accepted"
+    return (f"stayed {np.nanmedian(o.error_m):.1f} m off (median), never under "
+            f"{CONVERGED_M} m; first accepted map association: {match}")
 
 
 def results(outcomes: list[Outcome], command: str, elapsed_s: float) -> str:
     load = machine_load()
     lines = [
         "# Relocalisation: particle filter vs iSAM2 (issue 12)", "",
-        f"Regenerate: `{command}` ({elapsed_s / 60:.0f} min at load "
-        f"{load['load_average_1min']} on {load['cpu_count']} CPUs; code at commit "
-        f"{_commit()}, {datetime.date.today()}).", "",
-        "Reduced study: starts x seeds below (the issue asks for a few). Nothing fitted on "
-        "these seeds; real detector, real sonar odometry, the a-priori map of the scene. "
-        f"Error: the online chart position error (trajectory_online.tum vs the truth); "
-        f"converged: under {CONVERGED_M} m from then on; distance: the true path length "
-        "driven until then.", ""]
+        f"Regenerate: `{command}` (this run: {elapsed_s / 60:.0f} min for what was not yet "
+        f"in WORK, at load {load['load_average_1min']} on {load['cpu_count']} CPUs; code at "
+        f"commit {_commit()}, main at {_commit('main')} merged, {datetime.date.today()}).", "",
+        "Reduced study (README.md): the starts x seeds below. Seeds reported here only; the "
+        "relocalise monitor and the map sigma were set on seed 1 (not reported). Real "
+        "detector, real sonar odometry, the scene's a-priori map. Error: the online chart "
+        "position error (trajectory_online.tum vs the truth); converged: under "
+        f"{CONVERGED_M} m from then on; distance: the true path length driven until then. "
+        "Median update: the back-end's add + extend per keyframe, at that load.", ""]
     coarse = [o for o in outcomes if o.case.kidnap_t_s is None]
     if coarse:
         lines += [
             f"## Coarse start: prior at s = {GUESS_S_M:g} m, 6 m 1-sigma along the lane", "",
             "| back-end | seed | true start s (m) | offset (m) | error at start (m) | "
             "converged after (s) | after (m) | final error (m) | median update (ms) | "
-            "first map match accepted |",
+            "what it did (iSAM2) |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for o in coarse:
             if o.failure:
                 lines.append(f"| {o.case.backend} | {o.case.seed} | {o.case.start_s_m:g} | "
-                             f"{o.case.start_s_m - GUESS_S_M:+g} | raised: {o.failure} "
-                             "| | | | | |")
+                             f"{o.case.start_s_m - GUESS_S_M:+g} | | never | never | | | "
+                             f"{_what_isam2_did(o)} |")
                 continue
             t, d = _fmt(o.converged())
             lines.append(
                 f"| {o.case.backend} | {o.case.seed} | {o.case.start_s_m:g} | "
                 f"{o.case.start_s_m - GUESS_S_M:+g} | {o.error_m[0]:.2f} | {t} | {d} | "
-                f"{o.error_m[-1]:.2f} | {o.update_ms:.1f} | {o.first_map_match or '-'} |")
+                f"{o.error_m[-1]:.2f} | {o.update_ms:.1f} | "
+                f"{_what_isam2_did(o) if o.case.backend == 'isam2' else '-'} |")
         lines.append("")
         for b in BACKENDS:
             group = [o for o in coarse if o.case.backend == b]
             done = [c for c in (o.converged() for o in group) if c is not None]
             if group:
-                worst = f", at most {max(c[1] for c in done):.1f} m" if done else ""
-                lines.append(f"- {b}: {len(done)} of {len(group)} runs converged{worst}.")
+                worst = f", after at most {max(c[1] for c in done):.1f} m" if done else ""
+                raised = sum(bool(o.failure) for o in group)
+                lines.append(f"- {b}: {len(done)} of {len(group)} runs converged{worst}"
+                             + (f"; {raised} raised" if raised else "") + ".")
         lines.append("")
     kidnaps = [o for o in outcomes if o.case.kidnap_t_s is not None]
     if kidnaps:
@@ -250,8 +275,8 @@ def results(outcomes: list[Outcome], command: str, elapsed_s: float) -> str:
             before = o.error_m[o.t_s < c.kidnap_t_s]
             after = o.error_m[o.t_s >= c.kidnap_t_s]
             t, d = _fmt(o.converged(c.kidnap_t_s))
-            warned = "; ".join(w for w in o.warnings if "kidnap" in w.lower()
-                               or "relocalis" in w.lower()) or "-"
+            warned = "; ".join(_relocalisation_warning(o, w) for w in o.warnings
+                               if "relocalisation:" in w) or "-"
             lines.append(
                 f"| {c.backend} | {c.seed} | {c.start_s_m:g} | {c.kidnap_t_s:g} | "
                 f"{c.kidnap_ds_m:+g} | {before.max():.2f} | {after[0]:.2f} | {t} | {d} | "
