@@ -8,10 +8,11 @@ towards zero, no image resampled), a log-parabola sub-pixel peak refined on the 
 surface with a local matrix DFT, and a covariance from the peak curvature and the
 size-normalised PSR, calibrated on simulated fans (benchmarks/registration). Sonar rotation:
 polar images about the robot's centre of rotation (thesis App. C-1-3, by a cached cv2.remap
-map: a turn on the spot is a pure column shift), with frame 2's resampled so that the forward
-motion (from a coarse pass) is taken out and cannot read as rotation; optionally rotation and
-translation refined jointly by a rigid ECC fit of the fans so that sideways motion does not
-read as rotation.
+map: a turn on the spot is a pure column shift; a polar image finer than the fan decimated to
+it first, ``sonar_levels``), frame 2's resampled so that the forward motion (from a coarse
+pass) is taken out and cannot read as rotation; the fans sampled straight at the working
+level from the polar images smoothed for it; optionally rotation and translation refined
+jointly by a rigid ECC fit of the fans so that sideways motion does not read as rotation.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from hullslam.geometry.sonar_warps import (
     decimate_mask,
     decimated_fan_mask,
     fan_pixel_to_sonar,
+    fan_prefilter,
     forward_of_centre,
     forward_removed_polar,
     polar_mask_on_fan,
@@ -86,16 +88,27 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
                                                           mount_y_m=0.0)
     ground = params.ground_plate
     map_col, map_row, res = cartesian_maps(geometry, width_px, ground)
-    pp, pcart = params.polar, params.cartesian
+    pcart = params.cartesian
+    # A polar image finer than the fan is decimated first (`sonar_levels`, after the log):
+    # the fans are sampled from it, the polar stages run that many levels lower.
+    k = sonar_levels(geometry, res, pcart.pyramid_levels)
     # Log and fixed-pattern removal once, in the sonar's polar domain where the range
     # profile and the beam gains are separable; every later step uses the cleaned images.
-    a, b = _condition(a, valid, pp), _condition(b, valid, pp)
+    # The removal is linear and runs after the decimation (4^k times fewer pixels).
+    valid_k = None if valid is None or k == 0 else decimate_mask(valid, k)
+    a_k, b_k = (_remove_fixed_pattern(decimate(_log_intensity(x, valid, params.polar), k),
+                                      valid if k == 0 else valid_k, params.polar)
+                for x in (a, b))
+    params = _polar_levels_lower(params, k)
+    pp = params.polar
     grid = robot_polar_grid(centred, pp.pyramid_levels, ground)
-    a_dec, b_dec = decimate(a, pp.pyramid_levels), decimate(b, pp.pyramid_levels)
+    a_dec = decimate(a_k, pp.pyramid_levels - k)
+    b_dec = decimate(b_k, pp.pyramid_levels - k)
     rp1 = to_robot_polar(a_dec, grid)
-    fan1_full = cv2.remap(a, map_col, map_row, cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_REPLICATE)
-    fan1 = decimate(fan1_full, pcart.pyramid_levels)
+    # Both fans from the images smoothed for the working-level fan.
+    a_fan, b_fan = (fan_prefilter(x, geometry, width_px, ground, pcart.pyramid_levels, k)
+                    for x in (a_k, b_k))
+    fan1 = rotated_fan(a_fan, geometry, width_px, 0.0, ground, pcart.pyramid_levels, k)
     if valid is None:
         rot_window = _grid_window(centred, pp, ground)
         fan_window = _fan_window(geometry, width_px, pcart.pyramid_levels,
@@ -110,24 +123,38 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # frame 2's polar image is resampled without (see DefaultPreset.forward_warp).
         scale_p, scale_c = 2**pp.pyramid_levels, 2**pcart.pyramid_levels
         dtheta_c = _coarse_shift(rp1, rp2, rot_window, pp)[0] * scale_p * grid.spacing_rad
-        b_fan = b_dec if pcart.pyramid_levels == pp.pyramid_levels else decimate(
-            b, pcart.pyramid_levels)
-        start = _coarse_shift(fan1, rotated_fan(b_fan, geometry, width_px, dtheta_c,
-                                                ground, pcart.pyramid_levels, True),
-                              fan_window, pcart)
+        # Frame 2's coarse fan: straight at the coarse pass's level from the polar stage's
+        # image when that is finer (the default sonar); otherwise at the fans' level from
+        # frame 2 smoothed for them (native size: from its 2.4 cm bins the coarse pass lost
+        # 0.7 mdeg and 0.06 mm on the driving pairs), decimated by the coarse pass.
+        lf, lc = pcart.pyramid_levels, pcart.pyramid_levels + 1
+        if pp.pyramid_levels < lc:
+            fan2_coarse = rotated_fan(fan_prefilter(b_dec, geometry, width_px, ground, lc,
+                                                    pp.pyramid_levels),
+                                      geometry, width_px, dtheta_c, ground, lc,
+                                      pp.pyramid_levels)
+        else:
+            b_lf = b_fan if lf == k else fan_prefilter(decimate(b_k, lf - k), geometry,
+                                                       width_px, ground, lf, lf)
+            fan2_coarse = rotated_fan(b_lf, geometry, width_px, dtheta_c, ground, lf, lf)
+        start = _coarse_shift(fan1, fan2_coarse, fan_window, pcart,
+                              pp.pyramid_levels < lc)
         forward = forward_of_centre(centred, dtheta_c, start[1] * scale_c * res,
                                     start[0] * scale_c * res)
         # On an arc without sideslip the centre also moves -forward tan(dtheta / 2)
         # sideways in frame 2's axes (0.7 mm at 1.4 deg and 6 cm, which read as -10 mdeg).
-        rp2, inside = forward_removed_polar(b_dec, centred, grid, pp.pyramid_levels,
-                                            ground, forward, -forward * np.tan(0.5 * dtheta_c))
+        rp2, inside = forward_removed_polar(b_dec, centred, pp.pyramid_levels, ground,
+                                            forward, -forward * np.tan(0.5 * dtheta_c))
         # The cells that left the fan hold 0, an edge fixed in frame 2: tapered out, or
         # it pulls a turn's column shift towards zero (-10 mdeg at 1.4 deg and 6 cm).
         rot_window = cv2.multiply(rot_window,
-                                  taper_window(inside, _taper_px(inside.shape, pp)))
+                                  taper_window(inside, _taper_px(inside.shape, pp), False))
+        # The final pass makes its own coarse pass on the forward-removed image: starting
+        # it from the coarse column shift above (taken with the forward motion in) cost
+        # 0.03 deg of heading and 2 % of yaw RPE on 33-cm steps (weld-line recordings).
     rot = _correlate_default(rp1, rp2, rot_window, pp)
     dtheta = rot.tx_px * grid.spacing_rad
-    fan2 = rotated_fan(b, geometry, width_px, dtheta, ground, pcart.pyramid_levels)
+    fan2 = rotated_fan(b_fan, geometry, width_px, dtheta, ground, pcart.pyramid_levels, k)
     # The coarse translation (if made) starts the final pass: the rotation changed it by
     # a fraction of a pixel, and it only places the windows and the search.
     trans = _correlate_default(fan1, fan2, fan_window, pcart, start)
@@ -137,9 +164,10 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
         # ECC has no sub-pixel peak model: keep its fans at least _ECC_MIN_WIDTH_PX wide.
         levels = min(pcart.pyramid_levels,
                      max(int(np.floor(np.log2(width_px / _ECC_MIN_WIDTH_PX))), 0))
-        plain2 = cv2.remap(b, map_col, map_row, cv2.INTER_LINEAR,
-                           borderMode=cv2.BORDER_REPLICATE)
-        ecc = _refine_rigid(decimate(fan1_full, levels), decimate(plain2, levels),
+        plain1, plain2 = (cv2.remap(_condition(x, valid, pp), map_col, map_row,
+                                    cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                          for x in (a, b))
+        ecc = _refine_rigid(decimate(plain1, levels), decimate(plain2, levels),
                             geometry, width_px, levels,
                             (dtheta, trans.ty_px * res, trans.tx_px * res), ground)
         if ecc is not None:
@@ -149,24 +177,59 @@ def register_sonar_default(a: np.ndarray, b: np.ndarray, geometry: SonarGeometry
     return sonar_registration(rot, trans, dtheta, dtheta_dtx, res, refined, t0)
 
 
+def sonar_levels(geometry: SonarGeometry, resolution_m: float, fan_levels: int) -> int:
+    """pyrDown steps that bring a polar image to the fan's sampling: the most (at most
+    ``fan_levels``, the fan's working level) that leave range bins no coarser than a fan
+    pixel of ``resolution_m``. 0 for the default sonar (1.95 cm bins, 1.77 cm pixels at
+    1024 px), 1 for the native 768 x 1666 one (0.59 cm bins)."""
+    k = 0
+    while k < fan_levels and geometry.range_resolution_m * 2 ** (k + 1) <= resolution_m:
+        k += 1
+    return k
+
+
+def _polar_levels_lower(params: DefaultPreset, k: int) -> DefaultPreset:
+    """``params`` with the polar stages ``k`` pyrDown steps lower and the Gaussian weight as
+    wide in the sonar's cells (``peak_sigma_px`` counts the polar image's pixels after
+    ``sonar_levels`` steps)."""
+    if k == 0:
+        return params
+    pp = params.polar
+    return params.model_copy(update={"polar": pp.model_copy(update={
+        "pyramid_levels": pp.pyramid_levels + k, "peak_sigma_px": pp.peak_sigma_px * 2**k})})
+
+
 def _condition(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams) -> np.ndarray:
     """Log intensity and (polar) fixed-pattern removal at full resolution; float32.
 
     ``valid`` (bool, image shape) marks the data area; None means the whole image.
     """
-    x = img
-    if p.log_intensity:
-        # The offset needs the mean level only roughly: every 4th pixel and row is plenty.
-        sub = x[::4, ::4]
-        level = float(sub.mean() if valid is None else sub[valid[::4, ::4]].mean())
-        offset = max(p.log_offset * level, 1e-6)
-        x = cv2.log(cv2.max(x, 0.0) + np.float32(offset))
+    return _remove_fixed_pattern(_log_intensity(img, valid, p), valid, p)
+
+
+def _log_intensity(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams
+                   ) -> np.ndarray:
+    """log(I + offset) (``p.log_intensity``; else a copy), float32, a new array."""
+    if not p.log_intensity:
+        return np.array(img, dtype=np.float32)
+    # The offset needs the mean level only roughly: every 4th pixel and row is plenty.
+    sub = img[::4, ::4]
+    level = float(sub.mean() if valid is None else sub[valid[::4, ::4]].mean())
+    offset = max(p.log_offset * level, 1e-6)
+    x = cv2.max(img, 0.0)  # a new array: the steps below work in place
+    np.add(x, np.float32(offset), out=x)
+    return cv2.log(x, dst=x)
+
+
+def _remove_fixed_pattern(x: np.ndarray, valid: np.ndarray | None, p: DefaultParams
+                          ) -> np.ndarray:
+    """Near-range glare and beam-pattern stripes do not move with the scene: the row means
+    (range profile) and column means (beam gains) inside the data area removed
+    (``p.remove_fixed_pattern``), in place where there is no mask; float32."""
     if p.remove_fixed_pattern:
-        # Near-range glare and beam-pattern stripes do not move with the scene: remove the
-        # row means (range profile) and column means (beam gains) inside the data area.
         if valid is None:
-            x = x - x.mean(axis=1, keepdims=True)
-            x = x - x.mean(axis=0, keepdims=True)
+            x -= x.mean(axis=1, keepdims=True)
+            x -= x.mean(axis=0, keepdims=True)
         else:
             w = valid.astype(np.float32)
             x = x * w
@@ -175,16 +238,17 @@ def _condition(img: np.ndarray, valid: np.ndarray | None, p: DefaultParams) -> n
     return np.ascontiguousarray(x, dtype=np.float32)
 
 
-def _coarse_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams
-                  ) -> tuple[float, float]:
+def _coarse_shift(a: np.ndarray, b: np.ndarray, window: np.ndarray, p: DefaultParams,
+                  b_coarse: bool = False) -> tuple[float, float]:
     """Content shift (tx, ty) from ``a`` to ``b`` in working px, from a phase correlation one
     pyrDown level below ``p``'s (the first pass of ``_correlate_default``; 4x cheaper FFTs,
     the fixed window biases it towards zero by a few per cent).
 
     Its Gaussian peak is at least one coarse pixel wide: a narrower one (a sharp
     ``peak_sigma_px``) locks the log-parabola to whole coarse pixels, further off than the
-    final pass's refinement reaches."""
-    a2, b2, w2 = cv2.pyrDown(a), cv2.pyrDown(b), cv2.pyrDown(window)
+    final pass's refinement reaches. ``b_coarse``: ``b`` is already at the coarse level."""
+    a2, w2 = cv2.pyrDown(a), cv2.pyrDown(window)
+    b2 = b if b_coarse else cv2.pyrDown(b)
     w2 = cv2.multiply(w2, w2)
     shape2 = _fast_shape(a2.shape)
     levels = p.pyramid_levels + 1
@@ -485,7 +549,7 @@ def _gaussian_weight(shape: tuple[int, int], sigma_px: float) -> np.ndarray:
     return np.exp(-2.0 * np.pi**2 * sigma_px**2 * (fy**2 + fx**2)).astype(np.float32)
 
 
-def taper_window(mask: np.ndarray, taper_px: float) -> np.ndarray:
+def taper_window(mask: np.ndarray, taper_px: float, exact: bool = True) -> np.ndarray:
     """Smooth apodisation window shaped to a valid-data mask.
 
     w = (1 - cos(pi * min(d / T, 1))) / 2 with d the Euclidean distance to the nearest
@@ -496,13 +560,16 @@ def taper_window(mask: np.ndarray, taper_px: float) -> np.ndarray:
     Args:
         mask: (H, W) bool or 0/1, True where the image has data.
         taper_px: taper width T in pixels.
+        exact: the exact distance (``distance_to_invalid``); False: OpenCV's 5 x 5 chamfer
+            approximation (within 2 %, 2.5x cheaper: for the per-pair windows).
 
     Returns:
         (H, W) float32 window in [0, 1].
     """
     m = np.zeros((mask.shape[0] + 2, mask.shape[1] + 2), np.uint8)
     m[1:-1, 1:-1] = np.asarray(mask, dtype=bool)
-    d = distance_to_invalid(m)[1:-1, 1:-1]
+    d = (distance_to_invalid(m) if exact else cv2.distanceTransform(
+        m, cv2.DIST_L2, cv2.DIST_MASK_5))[1:-1, 1:-1]
     ramp = np.minimum(d / max(taper_px, 1e-6), 1.0)
     return (0.5 - 0.5 * np.cos(np.pi * ramp)).astype(np.float32)
 
