@@ -19,7 +19,8 @@ defaults (fitted on other scenes: experiments/object_detection, backend_comparis
 seeds below are the only ones run. The error is the online one (trajectory_online.tum: the
 newest pose as the back-end held it right after each keyframe) against the truth, on the
 chart; converged = below CONVERGED_M from then on. Writes RESULTS.md and
-figures/relocalisation.png next to this file.
+figures/relocalisation.png next to this file (``--out``: another report, its figure
+figures/STEM.png beside it).
 """
 
 from __future__ import annotations
@@ -114,6 +115,18 @@ class Outcome:
     first_map_match: str  # iSAM2: its first accepted a-priori association, true or false
     warnings: list[str]
     failure: str = ""  # the back-end's exception, when it raised
+    commit: str = ""  # the code the run ran on (run.json)
+    candidates: tuple[tuple[float, bool, bool], ...] = ()  # object stage: t, map object, accepted
+
+    def associations_after(self, t_s: float) -> str:
+        """What the object stage associated from t_s on: gated and accepted pairs with
+        a-priori map objects, accepted ones with objects it mapped itself."""
+        later = [c for c in self.candidates if c[0] >= t_s]
+        gated = sum(c[1] for c in later)
+        accepted = sum(c[1] and c[2] for c in later)
+        own = sum(not c[1] and c[2] for c in later)
+        return (f"after the lift {gated} detections gated with a-priori map objects "
+                f"({accepted} accepted), {own} accepted with objects it mapped itself")
 
     def converged(self, after_t_s: float = 0.0) -> tuple[float, float] | None:
         """(time s, distance m) from ``after_t_s`` to the keyframe after which the error
@@ -143,17 +156,21 @@ def outcome(case: Case, folder: Path) -> Outcome:
         step[np.abs(step) > 1.0] = 0.0
     travel = np.r_[0.0, np.cumsum(step)]
     metrics = json.loads((folder / "metrics.json").read_text())
-    first = ""
+    first, candidates = "", []
     with open(folder / "loop_candidates.csv") as f:
         for row in csv.DictReader(f):
-            if row["kind"] == "object" and row["accepted"] == "1" and \
-                    not row["object_id"].startswith(("obj_", "sighting_")):
+            if row["kind"] != "object":
+                continue
+            apriori = not row["object_id"].startswith(("obj_", "sighting_"))
+            candidates.append((float(row["t"]), apriori, row["accepted"] == "1"))
+            if not first and apriori and row["accepted"] == "1":
                 truth = {"1": "true", "0": "false"}.get(row["truth_same"], "?")
                 first = f"{row['object_id']} at t {float(row['t']):.1f} s ({truth})"
-                break
-    warnings = json.loads((folder / "run.json").read_text()).get("backend_warnings", [])
+    run_json = json.loads((folder / "run.json").read_text())
+    warnings = run_json.get("backend_warnings", [])
     return Outcome(case, gt[:, 0], travel, err, metrics["backend_update_ms_median"]["value"],
-                   first, [w if isinstance(w, str) else json.dumps(w) for w in warnings])
+                   first, [w if isinstance(w, str) else json.dumps(w) for w in warnings],
+                   commit=str(run_json.get("git_commit") or ""), candidates=tuple(candidates))
 
 
 def _relocalisation_warning(o: Outcome, warning: str) -> str:
@@ -193,12 +210,20 @@ def figure(outcomes: list[Outcome], path: Path) -> None:
     plt.close(fig)
 
 
-def _commit(ref: str = "HEAD") -> str:
+def _git(*args: str) -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", ref], cwd=HERE,
-                              capture_output=True, text=True, check=True).stdout.strip()
+        return subprocess.run(["git", *args], cwd=HERE, capture_output=True, text=True,
+                              check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def _code(outcomes: list[Outcome]) -> str:
+    """Which commits the runs ran on, each with the newest main commit it holds."""
+    commits = sorted({o.commit for o in outcomes if o.commit})
+    return ", ".join(f"{_git('rev-parse', '--short', c)} (main at "
+                     f"{_git('rev-parse', '--short', _git('merge-base', c, 'main'))})"
+                     for c in commits) or "unknown"
 
 
 def _what_isam2_did(o: Outcome) -> str:
@@ -214,13 +239,13 @@ def _what_isam2_did(o: Outcome) -> str:
             f"{CONVERGED_M} m; first accepted map association: {match}")
 
 
-def results(outcomes: list[Outcome], command: str, elapsed_s: float) -> str:
+def results(outcomes: list[Outcome], command: str, elapsed_s: float, figure_path: str) -> str:
     load = machine_load()
     lines = [
         "# Relocalisation: particle filter vs iSAM2 (issue 12)", "",
         f"Regenerate: `{command}` (this run: {elapsed_s / 60:.0f} min for what was not yet "
-        f"in WORK, at load {load['load_average_1min']} on {load['cpu_count']} CPUs; code at "
-        f"commit {_commit()}, main at {_commit('main')} merged, {datetime.date.today()}).", "",
+        f"in WORK, at load {load['load_average_1min']} on {load['cpu_count']} CPUs; the runs "
+        f"ran on commit {_code(outcomes)}, {datetime.date.today()}).", "",
         "Reduced study (README.md): the starts x seeds below. Seeds reported here only; the "
         "relocalise monitor and the map sigma were set on seed 1 (not reported). Real "
         "detector, real sonar odometry, the scene's a-priori map. Error: the online chart "
@@ -264,7 +289,7 @@ def results(outcomes: list[Outcome], command: str, elapsed_s: float) -> str:
             "",
             "| back-end | seed | start s (m) | kidnap at (s) | shift (m) | error before (m) | "
             "error after the lift (m) | recovered after (s) | after (m) | final error (m) | "
-            "warnings |",
+            "warnings (filter), what it did (iSAM2) |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for o in kidnaps:
             c = o.case
@@ -277,12 +302,14 @@ def results(outcomes: list[Outcome], command: str, elapsed_s: float) -> str:
             t, d = _fmt(o.converged(c.kidnap_t_s))
             warned = "; ".join(_relocalisation_warning(o, w) for w in o.warnings
                                if "relocalisation:" in w) or "-"
+            if c.backend == "isam2":
+                warned = f"{warned}; {o.associations_after(c.kidnap_t_s)}"
             lines.append(
                 f"| {c.backend} | {c.seed} | {c.start_s_m:g} | {c.kidnap_t_s:g} | "
                 f"{c.kidnap_ds_m:+g} | {before.max():.2f} | {after[0]:.2f} | {t} | {d} | "
                 f"{o.error_m[-1]:.2f} | {warned} |")
         lines.append("")
-    lines += ["![error vs distance](figures/relocalisation.png)", ""]
+    lines += [f"![error vs distance]({figure_path})", ""]
     return "\n".join(lines)
 
 
@@ -310,9 +337,11 @@ def main() -> None:
               for t, ds in zip(args.kidnap[::2], args.kidnap[1::2], strict=True)]
     args.work.mkdir(parents=True, exist_ok=True)
     outcomes = [outcome(c, run(args.work, c)) for c in cases]
-    figure(outcomes, HERE / "figures" / "relocalisation.png")
+    name = "relocalisation" if args.out.name == "RESULTS.md" else args.out.stem
+    figure(outcomes, args.out.parent / "figures" / f"{name}.png")
     command = "python experiments/relocalisation/run_study.py " + " ".join(sys.argv[1:])
-    args.out.write_text(results(outcomes, command, time.perf_counter() - t0))
+    args.out.write_text(results(outcomes, command, time.perf_counter() - t0,
+                                f"figures/{name}.png"))
     print(f"wrote {args.out}")
 
 
