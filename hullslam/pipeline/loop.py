@@ -168,7 +168,7 @@ def run_backends(events: Iterable[KeyframeEvent], runs: Sequence[BackendRun],
                     update += time.perf_counter() - t0
             run.update_ms.append(1e3 * update)
             if run.online is not None:
-                run.online.append(run.backend.estimate().wTb[-1])
+                run.online.append(run.backend.pose(kf.key))
         n += 1
     if n < 2:
         raise HullSlamError(f"{n} keyframe(s); a run needs at least two")
