@@ -16,6 +16,8 @@ from hullslam.config.frontend import psr_threshold
 from hullslam.frontend.registration import PRESETS, correlator, register, register_sonar
 from hullslam.frontend.registration import common as pc
 from hullslam.frontend.registration import thesis as th
+from hullslam.frontend.sonar_odometry import sonar_motion
+from hullslam.geometry import se3
 from hullslam.geometry.sonar import (
     SonarGeometry,
     cartesian_maps,
@@ -438,8 +440,7 @@ def test_combined_motion_on_rendered_hull_frames():
     dx, dy, dtheta = 0.04, 0.03, np.deg2rad(0.8)
     f1 = ren.render(100.0, 6.0, 0.0, 0.0, np.random.default_rng(2)).image
     f2 = ren.render(100.0 + dx, 6.0 + dy, dtheta, 0.1, np.random.default_rng(3)).image
-    rot = np.array([[np.cos(dtheta), -np.sin(dtheta)], [np.sin(dtheta), np.cos(dtheta)]])
-    x_s, y_s = np.array([dx, dy]) + rot @ mount - mount  # sonar frame 2 in sonar frame 1
+    x_s, y_s = sonar_motion(se3.planar(dx, dy, dtheta), mount)[:2, 3]  # sonar 2 in sonar 1
     res = register_sonar(f1, f2, geom)
     thesis = register_sonar(f1, f2, geom, "thesis")
     # Measured (current renderer): default 0.37 deg / 3.1 cm, nearly all of it along the

@@ -16,6 +16,7 @@ from hullslam.frontend.sonar_odometry import (
     calibrated_covariance,
     is_standstill,
     run_sonar_odometry,
+    sonar_motion,
 )
 from hullslam.geometry import se3
 from hullslam.io.csvio import read_table
@@ -43,6 +44,8 @@ def test_body_motion_undoes_the_lever_arm(yaw):
     s1Ts2 = se3.inverse(bTs) @ b1Tb2 @ bTs
     got, _ = body_motion(s1Ts2, np.eye(3), mount)
     np.testing.assert_allclose(got, b1Tb2, atol=1e-12)
+    # sonar_motion is its inverse: the sonar's motion of the same body motion.
+    np.testing.assert_allclose(sonar_motion(b1Tb2, mount), s1Ts2, atol=1e-12)
 
 
 def test_body_motion_covariance_is_the_linearised_map():

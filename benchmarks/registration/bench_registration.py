@@ -41,6 +41,8 @@ from skimage.registration import phase_cross_correlation  # noqa: E402
 
 from hullslam.config.base import updated  # noqa: E402
 from hullslam.frontend.registration import PRESETS, register, register_sonar  # noqa: E402
+from hullslam.frontend.sonar_odometry import sonar_motion  # noqa: E402
+from hullslam.geometry import se3  # noqa: E402
 from hullslam.geometry.sonar import (  # noqa: E402
     SonarGeometry,
     cartesian_maps,
@@ -248,8 +250,7 @@ def sonar_run(n_pairs: int, seed: int, poses: tuple[tuple[float, float], ...] = 
             dth = np.deg2rad(rng.uniform(-1.2, 1.2))
             f1 = ren.render(s0, g0, 0.0, 0.0, rng).image
             f2 = ren.render(s0 + dx, g0 + dy, dth, 0.1, rng).image
-            rot = np.array([[np.cos(dth), -np.sin(dth)], [np.sin(dth), np.cos(dth)]])
-            truth = np.r_[np.array([dx, dy]) + rot @ mount - mount, dth]  # sonar 2 in sonar 1
+            truth = np.r_[sonar_motion(se3.planar(dx, dy, dth), mount)[:2, 3], dth]
             pairs.append((f1, f2, truth))
         # Heading +s on the port flat side: up is the body's -y, the depth is g.
         mask = waterline_mask(geom, np.array([0.0, -1.0, 0.0]), g0, 0.5,

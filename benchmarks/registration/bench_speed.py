@@ -40,6 +40,8 @@ import numpy as np  # noqa: E402
 
 from hullslam.config.schema import ScenarioConfig, SonarConfig  # noqa: E402
 from hullslam.frontend.registration import register_sonar  # noqa: E402
+from hullslam.frontend.sonar_odometry import sonar_motion  # noqa: E402
+from hullslam.geometry import se3  # noqa: E402
 from hullslam.geometry.sonar import polar_to_cartesian  # noqa: E402
 from hullslam.sim.appearance import Appearance  # noqa: E402
 from hullslam.sim.objects import build_objects  # noqa: E402
@@ -90,8 +92,8 @@ def accuracy_row(label: str, sonar: SonarConfig, n_pairs: int, seed: int) -> str
         dth = np.deg2rad(rng.uniform(-0.3, 0.3))
         f1 = ren.render(s0, g0, 0.0, 0.0, rng).image
         f2 = ren.render(s0 + dx, g0 + dy, dth, 0.1, rng).image
-        rot = np.array([[np.cos(dth), -np.sin(dth)], [np.sin(dth), np.cos(dth)]])
-        truth = np.r_[np.array([dx, dy]) + rot @ mount - mount, dth]  # sonar 2 in sonar 1
+        s1Ts2 = sonar_motion(se3.planar(dx, dy, dth), mount)
+        truth = np.r_[s1Ts2[:2, 3], dth]
         r = register_sonar(f1, f2, geometry, width_px=WIDTH_PX)
         errors.append(np.array([r.x_m, r.y_m, r.dtheta_rad]) - truth)
     e = np.array(errors) * np.array([1e3, 1e3, 1e3 * np.rad2deg(1.0)])

@@ -48,6 +48,7 @@ import numpy as np
 from hullslam.config import ScenarioConfig, load_config
 from hullslam.config.registration import DefaultPreset, Preset
 from hullslam.frontend.registration import register_sonar
+from hullslam.frontend.sonar_odometry import sonar_motion
 from hullslam.geometry import se3
 from hullslam.geometry.sonar import SonarGeometry
 from hullslam.sim.appearance import Appearance
@@ -130,10 +131,9 @@ def _plate_pose(m, k: int) -> np.ndarray:
     return se3.planar(m.s[k], m.g[k], m.yaw[k])
 
 
-def sonar_motion(geometry: SonarGeometry, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
+def true_sonar_motion(geometry: SonarGeometry, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
     """True s1Ts2 (4, 4) of body plate poses p1, p2."""
-    bTs = se3.planar(geometry.mount_x_m, geometry.mount_y_m, 0.0)
-    return se3.inverse(bTs) @ se3.inverse(p1) @ p2 @ bTs
+    return sonar_motion(se3.inverse(p1) @ p2, (geometry.mount_x_m, geometry.mount_y_m))
 
 
 # --------------------------------------------------------------------------------------------
@@ -173,7 +173,7 @@ def run_pairs(scene: Scene, starts: np.ndarray, seed: int, n_f: int, methods: di
             pose2, t2 = (p2[0, 3], p2[1, 3], m.yaw[k]), m.t[k]
         a = scene.renderer.render(m.s[k], m.g[k], m.yaw[k], m.t[k], rng).image
         b = scene.renderer.render(*pose2, t2, rng).image
-        truth = sonar_motion(scene.geometry, p1, p2)
+        truth = true_sonar_motion(scene.geometry, p1, p2)
         true = [truth[0, 3], truth[1, 3], float(se3.yaw_of(truth))]
         for name, method in methods.items():
             out[name].append(true + list(method(a, b)))

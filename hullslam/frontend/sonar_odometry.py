@@ -115,6 +115,13 @@ def body_motion(s1Ts2: np.ndarray, cov_sonar: np.ndarray, mount_xy: tuple[float,
     return b1Tb2, jac @ cov_sonar @ jac.T
 
 
+def sonar_motion(b1Tb2: np.ndarray, mount_xy: tuple[float, float]) -> np.ndarray:
+    """The sonar's motion s1Ts2 (4, 4) of a body motion b1Tb2 (the inverse of
+    :func:`body_motion`'s pose part)."""
+    bTs = se3.planar(mount_xy[0], mount_xy[1], 0.0)
+    return se3.inverse(bTs) @ b1Tb2 @ bTs
+
+
 def _gyro_yaw(imu: ImuSeries | None, t1: float, t2: float) -> float | None:
     """Yaw change about body z integrated from the gyro between t1 and t2 (rad)."""
     if imu is None:
