@@ -4,6 +4,7 @@ import gtsam
 import numpy as np
 import pytest
 
+from hullslam import HullSlamError
 from hullslam.backend import BackendContext, make_backend
 from hullslam.config.backend import Isam2Config, RobustConfig
 from hullslam.config.base import load_config
@@ -312,3 +313,34 @@ def test_a_failed_update_after_the_keyframe_went_in_rolls_it_back_and_keeps_it_b
     est = be.estimate()
     assert est.keys.tolist() == [0, 1, 2, 3]
     np.testing.assert_allclose(est.wTb[1], wTb[1], atol=1e-3)
+
+
+class _Indeterminate:
+    """An ISAM2 whose every update raises gtsam's indeterminate-system error."""
+
+    def __init__(self, isam):
+        self._isam = isam
+
+    def update(self, *args):
+        raise RuntimeError("\nIndeterminate linear system detected while working near x2")
+
+    def __getattr__(self, name):
+        return getattr(self._isam, name)
+
+
+def test_a_failed_rebuild_stops_the_run_with_one_line_naming_the_keyframe(monkeypatch):
+    """When the rebuild from the accepted factors fails as well (the relocalisation study's
+    wide prior did), the run stops with a HullSlamError saying which keyframe and both
+    failures, not gtsam's RuntimeError and its traceback."""
+    cov = np.diag([1e-6] * 3 + [1e-4] * 3)
+    be = make_backend(Isam2Config(), BackendContext())
+    step = np.eye(4)
+    step[0, 3] = 0.1
+    be.add(Keyframe(0, 0.0), [PosePrior(0, np.eye(4), TIGHT)])
+    be.add(Keyframe(1, 1.0), [Odometry(0, 1, step, cov, "sonar")])
+    fresh = be._new_isam
+    be._isam = _Indeterminate(be._isam)
+    monkeypatch.setattr(be, "_new_isam", lambda: _Indeterminate(fresh()))
+    with pytest.raises(HullSlamError, match=r"keyframe 2's update failed \(Indeterminate "
+                       r"linear system .*x2\), and rebuilding .* failed too \(Indeterminate"):
+        be.add(Keyframe(2, 2.0), [Odometry(1, 2, step, cov, "sonar")])

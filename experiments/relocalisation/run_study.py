@@ -44,6 +44,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (experiments may plot; the library may not)
 import numpy as np  # noqa: E402
 
+from hullslam import HullSlamError  # noqa: E402
 from hullslam.config.base import load_config  # noqa: E402
 from hullslam.io.run import machine_load  # noqa: E402
 from hullslam.pipeline import ExperimentConfig, run_experiment  # noqa: E402
@@ -95,7 +96,7 @@ def run(work: Path, case: Case) -> Path:
         t0 = time.perf_counter()
         try:
             print(run_experiment(experiment(case), out, base_dir=HERE), flush=True)
-        except RuntimeError as exc:  # gtsam's (an indeterminate system): the outcome
+        except HullSlamError as exc:  # iSAM2 stopped (an indeterminate system): the outcome
             failed.write_text(" ".join(str(exc).split())[:300])
         print(f"  {out.name}: {time.perf_counter() - t0:.0f} s", flush=True)
     return out

@@ -151,6 +151,13 @@ def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
     return gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))
 
 
+def _first_paragraph(exc: Exception) -> str:
+    """gtsam's error message up to its first blank line, on one line (it names the variable
+    on the second: "... near variable\\n8646911284551352335 (Symbol: x15).")."""
+    text = str(exc).strip().split("\n\n")[0]
+    return " ".join(text.split()) or type(exc).__name__
+
+
 class Isam2Backend:
     """iSAM2 over keyframe poses and landmarks; ``batch: true`` gives the LM reference."""
 
@@ -587,12 +594,18 @@ class Isam2Backend:
                 work = (sum(r.getVariablesRelinearized() for r in results),
                         sum(r.getVariablesReeliminated() for r in results))
             except RuntimeError as exc:  # gtsam's IndeterminantLinearSystemException et al.
-                first = (str(exc).strip().splitlines()[0] if str(exc).strip() else
-                         type(exc).__name__)
+                first = _first_paragraph(exc)
                 self._warn(k, ", ".join(names) or "keyframe", f"update failed ({first}); its "
                            "factors were dropped" + ("" if guess is None else
                                                      " and it is kept by a weak prior"))
-                self._rebuild()
+                try:
+                    self._rebuild()
+                except RuntimeError as again:
+                    raise HullSlamError(
+                        f"isam2: keyframe {k}'s update failed ({first}), and rebuilding the "
+                        f"graph without its factors failed too ({_first_paragraph(again)}): "
+                        "the factors accepted so far are indeterminate when eliminated "
+                        "afresh; the run stops here") from again
                 if guess is not None:
                     fallback = gtsam.NonlinearFactorGraph()
                     fallback.add(self._fallback_prior(k, guess))
