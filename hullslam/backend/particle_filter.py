@@ -302,6 +302,7 @@ class ParticleFilter:
         self.bTs = np.asarray(context.bTs, dtype=float)
         self._objects = tuple(o for o in context.objects
                               if cfg.use_map and max(o.length_m, o.width_m) <= cfg.map_max_size_m)
+        self._map_sg = np.array([(o.s_m, o.g_m) for o in self._objects]).reshape(-1, 2)
         if not cfg.new_landmarks and not self._objects:
             raise HullSlamError(
                 "backend.new_landmarks: false matches landmark observations only to the "
@@ -661,13 +662,10 @@ class ParticleFilter:
         pick = self.rng.integers(len(sightings), size=m)
         obj = self.rng.integers(len(self._objects), size=m)
         p_b = np.stack([self._sighting_in_body(c)[:2] for c in sightings])
-        sg = np.array([(o.s_m, o.g_m) for o in self._objects])
         A = _chart_rotation(x_base[rows, 2])[:, :2, :2]
-        x_base[rows, :2] = sg[obj] - np.einsum("mij,mj->mi", A, p_b[pick])
+        x_base[rows, :2] = self._map_sg[obj] - np.einsum("mij,mj->mi", A, p_b[pick])
         x_base[rows] = chart.clip(x_base[rows])
-        n_map = len(self._objects)
-        self.lm_mu[rows, :n_map] = sg
-        self.lm_P[rows, :n_map] = np.eye(2) * self.config.map_sigma_m ** 2
+        self._reset_map_landmarks(rows)
         self.logw[rows] = -math.log(self.n)
         self.logw -= _logsumexp(self.logw)
         self._watch.pending = False
@@ -679,13 +677,18 @@ class ParticleFilter:
         if not objects:
             return
         self._grow(len(objects))
-        var = self.config.map_sigma_m ** 2
         for j, o in enumerate(objects):
             self.lm_ids.append(o.id)
             self._lm_index[o.id] = j
-            self.lm_mu[:, j] = (o.s_m, o.g_m)
-            self.lm_P[:, j] = np.eye(2) * var
+        self._reset_map_landmarks(slice(None))
         self.lm_count[:] = len(objects)
+
+    def _reset_map_landmarks(self, rows: slice | np.ndarray) -> None:
+        """The a-priori map's objects as landmarks 0..len(map)-1 of the particles ``rows``:
+        at their map position, ``map_sigma_m`` per axis."""
+        n_map = len(self._objects)
+        self.lm_mu[rows, :n_map] = self._map_sg
+        self.lm_P[rows, :n_map] = np.eye(2) * self.config.map_sigma_m ** 2
 
     def _motion(self, t_s: float, odometry: list[Odometry], imu: list[ImuSegment]) -> _Motion:
         """The fused increment from the base keyframe (the previous one if an odometry starts
