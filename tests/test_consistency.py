@@ -9,7 +9,6 @@ from hullslam import HullSlamError
 from hullslam.constraints import Odometry, planar_covariance
 from hullslam.evaluation.consistency import (
     CHI2_3_95,
-    PLANAR,
     Calibration,
     binned,
     calibrate_constraints,
@@ -23,6 +22,7 @@ from hullslam.evaluation.consistency import (
     window_scale,
 )
 from hullslam.geometry import se3
+from hullslam.geometry.se3 import PLANAR
 from hullslam.trajectory import Trajectory, planar_quat
 
 SIGMAS = np.array([0.004, 0.002, 0.003])  # x m, y m, yaw rad of every step

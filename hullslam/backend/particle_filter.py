@@ -93,11 +93,10 @@ from hullslam.constraints import (
     Odometry,
     PosePrior,
 )
-from hullslam.geometry.se3 import inverse, planar, skew, wrap_angle
+from hullslam.geometry.se3 import PLANAR, inverse, planar, skew, wrap_angle
 from hullslam.hull.objects import HullObject
 from hullslam.types import Metric
 
-PLANAR = [3, 4, 2]  # (x, y, yaw) in the Pose3 tangent order (rx, ry, rz, tx, ty, tz)
 WHEEL_SOURCE = "wheels"  # the odometry whose creep is a state (wheel_scale)
 LOG_2PI = math.log(2.0 * math.pi)
 # Out of the surface (roll rad, pitch rad, height m), 1 sigma, for marginal_covariance when no

@@ -25,10 +25,9 @@ import numpy as np
 
 from hullslam import HullSlamError
 from hullslam.constraints import Odometry
-from hullslam.geometry.se3 import wrap_angle
+from hullslam.geometry.se3 import PLANAR, wrap_angle
 from hullslam.trajectory import Trajectory
 
-PLANAR = [3, 4, 2]  # (x, y, yaw) in the Pose3 tangent order (rx, ry, rz, tx, ty, tz)
 AXES = ("x", "y", "yaw")
 CHI2_3_95 = 7.814727903251178  # 95 % quantile of chi-square with 3 degrees of freedom
 

@@ -24,13 +24,12 @@ import numpy as np
 from scipy.stats import chi2
 
 from hullslam import HullSlamError
-from hullslam.geometry.se3 import inverse
+from hullslam.geometry.se3 import PLANAR, inverse
 from hullslam.types import Metric
 
 LANDMARK_COLUMNS = ("id", "x", "y", "z", "cov_xx", "cov_xy", "cov_xz", "cov_yy", "cov_yz",
                     "cov_zz")
 UPPER = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
-PLANAR = (3, 4, 2)  # x, y, yaw in the Pose3 tangent order (rx, ry, rz, tx, ty, tz)
 
 
 def write_landmarks_csv(path: Path | str, landmarks: dict[str, np.ndarray],

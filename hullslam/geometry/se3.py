@@ -8,6 +8,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+# The planar components (x, y, yaw) in the Pose3 tangent order (rx, ry, rz, tx, ty, tz): a
+# pose covariance's planar block is cov[np.ix_(PLANAR, PLANAR)].
+PLANAR = (3, 4, 2)
+
 
 def pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Homogeneous matrices (..., 4, 4) from rotations (..., 3, 3) and translations (..., 3)."""

@@ -26,7 +26,6 @@ from hullslam.trajectory import Trajectory, planar_quat
 
 # The known start pose (first ground-truth pose): 1 mm and 1 mrad, 1 sigma.
 START_SIGMAS = np.array([1e-3] * 3 + [1e-3] * 3)
-PLANAR = [3, 4, 2]  # (x, y, yaw) in the Pose3 tangent order (rx, ry, rz, tx, ty, tz)
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,7 @@ class Dataset:
         A = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         chart_cov = np.diag([st.sigma_s_m, st.sigma_g_m, np.deg2rad(st.sigma_heading_deg)]) ** 2
         cov = np.diag(START_SIGMAS ** 2)
-        cov[np.ix_(PLANAR, PLANAR)] = A.T @ chart_cov @ A
+        cov[np.ix_(se3.PLANAR, se3.PLANAR)] = A.T @ chart_cov @ A
         return PosePrior(0, wTb, cov)
 
     def frontend_context(self, sources: SourcesConfig) -> FrontendContext:

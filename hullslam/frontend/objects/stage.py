@@ -59,6 +59,7 @@ from hullslam.frontend.objects.detector import DETECTED_TYPES, Detection, Object
 from hullslam.frontend.registration import register_sonar
 from hullslam.frontend.sonar_odometry import body_motion, forward_scale
 from hullslam.geometry import se3
+from hullslam.geometry.se3 import PLANAR
 from hullslam.geometry.sonar import plate_jacobian, view_from
 from hullslam.measurements import Measurement
 from hullslam.types import Metric
@@ -68,7 +69,6 @@ CANDIDATE_HEADER = ("t", "kind", "key", "ref_key", "object_id", "type", "detecto
                     "time_ms")
 # (roll, pitch, z) sigmas of a planar loop closure: rad, rad, m (the hull prior holds them).
 OUT_OF_PLANE_SIGMA = (np.deg2rad(2.0), np.deg2rad(2.0), 0.05)
-PLANAR = [3, 4, 2]  # x, y, yaw in the Pose3 tangent order
 # A revisit is verified only when the resampled view holds at least this share of the
 # reference frame's bins (else the registration has next to nothing to compare).
 MIN_OVERLAP = 0.1
