@@ -246,8 +246,8 @@ class EvaluationConfig(StrictModel):
     whenever there is a truth. online: the newest keyframe's pose as each back-end held it
     right after that keyframe (its add and its stages' extend), written as
     trajectory_online.tum: what the robot knew then, where trajectory_est.tum is the end's
-    smoothed hindsight (a relocalisation's convergence is read from it); it costs an
-    ``estimate()`` per keyframe.
+    smoothed hindsight (a relocalisation's convergence is read from it); it costs one
+    ``pose(key)`` per keyframe.
     """
 
     alignments: tuple[Literal["se2", "se3"], ...] = ()
